@@ -73,6 +73,22 @@ void corners_box(const TriangleCorners& g, Vec3& lo, Vec3& hi) {
   hi = g.a.cwiseMax(g.b).cwiseMax(g.c);
 }
 
+// The box (tlo, thi) clipped to the inflated cell (base, size), as 16-bit fractions rounded outward.
+void quantise_box(const Vec3& tlo, const Vec3& thi, const Vec3& base, double size, uint16_t lo[3], uint16_t hi[3]) {
+  const Vec3 blo = tlo.cwiseMax(base), bhi = thi.cwiseMin(base + Vec3::Constant(size));
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = quant_down((blo[a] - base[a]) / size);
+    hi[a] = quant_up((bhi[a] - base[a]) / size);
+  }
+}
+
+// Do all three corners share one coordinate along some axis? (Only such triangles make flat cells.)
+bool in_axis_plane(const TriangleCorners& g) {
+  for (int a = 0; a < 3; ++a)
+    if (g.a[a] == g.b[a] && g.b[a] == g.c[a]) return true;
+  return false;
+}
+
 }  // namespace
 
 void TriangleGrid::reset(double cell_size_m, const Vec3& origin, int levels) {
@@ -92,6 +108,7 @@ void TriangleGrid::reset(double cell_size_m, const Vec3& origin, int levels) {
   used_slots_ = 0;
   live_nodes_ = 0;
   bulk_ = false;
+  moves_in_place_ = moves_rebinned_ = 0;
   for (int a = 0; a < 3; ++a) dlo_[a] = dn_[a] = 0;
   const double inf = std::numeric_limits<double>::infinity();
   root_lo_ = Vec3::Constant(inf);
@@ -221,34 +238,41 @@ void TriangleGrid::recompute_box(int n, int level, const int64_t c[3]) {
 
 void TriangleGrid::recompute_flat(int n, const int64_t c[3], Geometry geom) {
   Node& node = nodes_[n];
-  node.flat_axis = -1;
-  if (node.count == 0) return;
+  double plane = 0.0;
+  node.flat_axis = flat_axis_of(node, c, geom, plane);
+  if (node.flat_axis >= 0) node.flat_coord = plane;
+}
+
+int TriangleGrid::flat_axis_of(const Node& node, const int64_t c[3], Geometry geom, double& plane) const {
+  if (node.count == 0) return -1;
   // The axis along which the first triangle is flat (all three corners share that coordinate).
   const TriangleCorners& g0 = geom(node.entry(0).tri);
   int axis = -1;
   for (int a = 0; a < 3; ++a)
     if (g0.a[a] == g0.b[a] && g0.b[a] == g0.c[a]) {
-      if (axis >= 0) return;  // flat along two axes: degenerate
+      if (axis >= 0) return -1;  // flat along two axes: degenerate
       axis = a;
     }
-  if (axis < 0) return;
-  const double plane = g0.a[axis];
+  if (axis < 0) return -1;
+  plane = g0.a[axis];
   const int u = (axis + 1) % 3, v = (axis + 2) % 3;
   const double s = h_;
   const double lo[2] = {origin_[u] + double(c[u]) * s, origin_[v] + double(c[v]) * s};
   const double hi[2] = {origin_[u] + double(c[u] + 1) * s, origin_[v] + double(c[v] + 1) * s};
+  // Every triangle in the plane first (cheap, and what usually fails), then the coverage.
+  for (int e = 1; e < node.count; ++e) {
+    const TriangleCorners& g = geom(node.entry(e).tri);
+    if (g.a[axis] != plane || g.b[axis] != plane || g.c[axis] != plane) return -1;
+  }
   double covered = 0.0;
   for (int e = 0; e < node.count; ++e) {
     const TriangleCorners& g = geom(node.entry(e).tri);
-    if (g.a[axis] != plane || g.b[axis] != plane || g.c[axis] != plane) return;
     const double tri[3][2] = {{g.a[u], g.a[v]}, {g.b[u], g.b[v]}, {g.c[u], g.c[v]}};
     covered += clipped_area(tri, lo, hi);
   }
   // Covered exactly once (a manifold surface has no overlapping triangles); 1e-9: rounding of the
   // clipped areas.
-  if (std::abs(covered - s * s) > 1e-9 * s * s) return;
-  node.flat_axis = axis;
-  node.flat_coord = plane;
+  return std::abs(covered - s * s) > 1e-9 * s * s ? -1 : axis;
 }
 
 void TriangleGrid::end_bulk(Geometry geom) {
@@ -276,9 +300,7 @@ size_t TriangleGrid::flat_cell_count() const {
   return n;
 }
 
-void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
-  Vec3 tlo, thi;
-  corners_box(g, tlo, thi);
+void TriangleGrid::check_range(int t, const Vec3& tlo, const Vec3& thi) const {
   for (int a = 0; a < 3; ++a) {
     const double ulo = std::floor((tlo[a] - pad_ - origin_[a]) * inv_h_);
     const double uhi = std::floor((thi[a] + pad_ - origin_[a]) * inv_h_);
@@ -288,6 +310,12 @@ void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
           " grid cells of " + std::to_string(h_) +
           " m from the mesh origin (or has a non-finite vertex); rebuild the mesh index with a larger cell size");
   }
+}
+
+void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
+  Vec3 tlo, thi;
+  corners_box(g, tlo, thi);
+  check_range(t, tlo, thi);
   const Range R = range0(tlo - Vec3::Constant(pad_), thi + Vec3::Constant(pad_));
   const bool single = R.count() == 1;
   for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
@@ -302,13 +330,9 @@ void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
         int n = find_cell(0, i, j, k);
         bool fresh = n < 0;
         if (fresh) n = create(0, i, j, k);
-        const Vec3 blo = tlo.cwiseMax(clo), bhi = thi.cwiseMin(chi);
         Entry e;
         e.tri = t;
-        for (int a = 0; a < 3; ++a) {
-          e.lo[a] = quant_down((blo[a] - base[a]) / size);
-          e.hi[a] = quant_up((bhi[a] - base[a]) / size);
-        }
+        quantise_box(tlo, thi, base, size, e.lo, e.hi);
         nodes_[n].push(e);
         if (!bulk_) recompute_flat(n, c, geom);
         for (int a = 0; a < 3; ++a) {
@@ -394,6 +418,116 @@ void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom) {
       }
 }
 
+uint64_t TriangleGrid::overlap_mask(const Range& R, const TriangleCorners& g) const {
+  const int ncell = static_cast<int>(R.count());
+  if (ncell == 1) return 1;
+  uint64_t mask = 0;
+  int bit = 0;
+  for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
+    for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
+      for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k, ++bit) {
+        const int64_t c[3] = {i, j, k};
+        Vec3 base;
+        double size;
+        frame(0, c, base, size);
+        if (triangle_box_overlap(g.a, g.b, g.c, base, base + Vec3::Constant(size))) mask |= uint64_t(1) << bit;
+      }
+  return mask;
+}
+
+void TriangleGrid::update_flat(int n, const int64_t c[3], const TriangleCorners& g, Geometry geom) {
+  if (bulk_) return;  // end_bulk() does every cell
+  // A triangle in no axis-aligned plane keeps its cell from being flat whatever the others are
+  // (recompute_flat would say the same after looking at them).
+  if (!in_axis_plane(g)) {
+    nodes_[n].flat_axis = -1;
+    return;
+  }
+  recompute_flat(n, c, geom);
+}
+
+void TriangleGrid::grow_upwards(int n, const int64_t c[3], const uint16_t lo[3], const uint16_t hi[3]) {
+  // As insert() grows them: the cell's box in its own fractions, the mesh box and the ancestors'
+  // boxes with the decoded entry box, up to the first ancestor that holds it.
+  Vec3 base;
+  double size;
+  frame(0, c, base, size);
+  Node& node = nodes_[n];
+  Vec3 elo, ehi;
+  for (int a = 0; a < 3; ++a) {
+    node.lo[a] = std::min(node.lo[a], frac_down(lo[a] / kQuant));
+    node.hi[a] = std::max(node.hi[a], frac_up(hi[a] / kQuant));
+    elo[a] = base[a] + (lo[a] / kQuant) * size;
+    ehi[a] = base[a] + (hi[a] / kQuant) * size;
+  }
+  root_lo_ = root_lo_.cwiseMin(elo);
+  root_hi_ = root_hi_.cwiseMax(ehi);
+  for (int l = 1; l < levels_; ++l) {
+    const int64_t pc[3] = {c[0] >> l, c[1] >> l, c[2] >> l};
+    const int p = find_cell(l, pc[0], pc[1], pc[2]);
+    if (p < 0) throw std::logic_error("triangle grid: a level-0 cell lacks its level-" + std::to_string(l) + " ancestor");
+    Vec3 pb, plo, phi;
+    double ps;
+    frame(l, pc, pb, ps);
+    node_box(nodes_[p], pb, ps, plo, phi);
+    if ((plo.array() <= elo.array()).all() && (ehi.array() <= phi.array()).all()) break;
+    grow_box(p, l, pc, elo, ehi);
+  }
+}
+
+bool TriangleGrid::move(int t, const TriangleCorners& before, const TriangleCorners& after, Geometry geom) {
+  Vec3 blo, bhi, tlo, thi;
+  corners_box(before, blo, bhi);
+  corners_box(after, tlo, thi);
+  const Vec3 pad = Vec3::Constant(pad_);
+  const Range Rb = range0(blo - pad, bhi + pad), R = range0(tlo - pad, thi + pad);
+  bool same = R.count() <= 64;
+  for (int a = 0; a < 3 && same; ++a) same = Rb.lo[a] == R.lo[a] && Rb.hi[a] == R.hi[a];
+  uint64_t mask = 0;
+  if (same) {
+    mask = overlap_mask(R, after);
+    same = mask == overlap_mask(R, before);
+  }
+  if (!same) {  // t changes cells: re-bin it
+    erase(t, before, geom);
+    insert(t, after, geom);
+    ++moves_rebinned_;
+    return false;
+  }
+  ++moves_in_place_;
+  check_range(t, tlo, thi);  // the same cells as before, so in range; kept for the invariant
+  int bit = 0;
+  for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
+    for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
+      for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k, ++bit) {
+        if (!((mask >> bit) & 1)) continue;
+        const int64_t c[3] = {i, j, k};
+        const int n = find_cell(0, i, j, k);
+        if (n < 0) throw std::logic_error("triangle grid: move: triangle " + std::to_string(t) + " is not indexed");
+        Node& node = nodes_[n];
+        int at = -1;
+        for (int e = 0; e < node.count && at < 0; ++e)
+          if (node.entry(e).tri == t) at = e;
+        if (at < 0) throw std::logic_error("triangle grid: move: triangle " + std::to_string(t) + " is not indexed");
+        update_flat(n, c, after, geom);
+        Vec3 base;
+        double size;
+        frame(0, c, base, size);
+        Entry& e = node.entry(at);
+        uint16_t lo[3], hi[3];
+        quantise_box(tlo, thi, base, size, lo, hi);
+        bool changed = false;
+        for (int a = 0; a < 3; ++a) changed |= lo[a] != e.lo[a] || hi[a] != e.hi[a];
+        if (!changed) continue;  // a move below the quantum (1/65535 of a cell): boxes hold it already
+        for (int a = 0; a < 3; ++a) {
+          e.lo[a] = lo[a];
+          e.hi[a] = hi[a];
+        }
+        grow_upwards(n, c, lo, hi);
+      }
+  return true;
+}
+
 void TriangleGrid::densify() {
   if (dense()) return;
   // The level-0 cells (all hashed until now) and their coordinate box.
@@ -462,6 +596,97 @@ size_t TriangleGrid::entry_count() const {
   for (const Node& node : nodes_)
     if (node.level == 0) n += node.count;
   return n;
+}
+
+std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live) const {
+  const double tol = 1e-9 * h_;
+  auto str = [](int64_t i, int64_t j, int64_t k) {
+    return "(" + std::to_string(i) + ", " + std::to_string(j) + ", " + std::to_string(k) + ")";
+  };
+  // Every live triangle in exactly the cells insert() chooses, with insert()'s box.
+  size_t expected = 0;
+  for (size_t tt = 0; tt < live.size(); ++tt) {
+    if (!live[tt]) continue;
+    const int t = static_cast<int>(tt);
+    const TriangleCorners& g = geom(t);
+    Vec3 tlo, thi;
+    corners_box(g, tlo, thi);
+    const Range R = range0(tlo - Vec3::Constant(pad_), thi + Vec3::Constant(pad_));
+    const bool single = R.count() == 1;
+    for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
+      for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
+        for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
+          const int64_t c[3] = {i, j, k};
+          Vec3 base;
+          double size;
+          frame(0, c, base, size);
+          if (!single && !triangle_box_overlap(g.a, g.b, g.c, base, base + Vec3::Constant(size))) continue;
+          ++expected;
+          const int n = find_cell(0, i, j, k);
+          const std::string where = "triangle " + std::to_string(t) + " in cell " + str(i, j, k);
+          if (n < 0) return where + ": the cell does not exist";
+          const Node& node = nodes_[n];
+          int found = 0, at = -1;
+          for (int e = 0; e < node.count; ++e)
+            if (node.entry(e).tri == t) ++found, at = e;
+          if (found != 1) return where + ": listed " + std::to_string(found) + " times";
+          const Entry& en = node.entry(at);
+          uint16_t lo[3], hi[3];
+          quantise_box(tlo, thi, base, size, lo, hi);
+          Vec3 elo, ehi;
+          for (int a = 0; a < 3; ++a) {
+            if (en.lo[a] != lo[a] || en.hi[a] != hi[a]) return where + ": its box is not the one insert() stores";
+            if (node.lo[a] > frac_down(en.lo[a] / kQuant) || node.hi[a] < frac_up(en.hi[a] / kQuant))
+              return where + ": the cell's box does not hold it";
+            elo[a] = base[a] + (en.lo[a] / kQuant) * size;
+            ehi[a] = base[a] + (en.hi[a] / kQuant) * size;
+          }
+          if ((elo.array() < root_lo_.array() - tol).any() || (ehi.array() > root_hi_.array() + tol).any())
+            return where + ": the mesh box does not hold it";
+          for (int l = 1; l < levels_; ++l) {
+            const int64_t pc[3] = {i >> l, j >> l, k >> l};
+            const int p = find_cell(l, pc[0], pc[1], pc[2]);
+            if (p < 0) return where + ": no level-" + std::to_string(l) + " ancestor";
+            Vec3 pb, plo, phi;
+            double ps;
+            frame(l, pc, pb, ps);
+            node_box(nodes_[p], pb, ps, plo, phi);
+            if ((elo.array() < plo.array() - tol).any() || (ehi.array() > phi.array() + tol).any())
+              return where + ": its level-" + std::to_string(l) + " ancestor's box does not hold it";
+          }
+        }
+  }
+  if (entry_count() != expected)
+    return std::to_string(entry_count()) + " entries in the cells, " + std::to_string(expected) +
+           " expected from the live triangles";
+  // Flat flags of every level-0 cell: the dense block by position, the hashed cells by key.
+  auto check_flat = [&](int n, const int64_t c[3]) -> std::string {
+    const Node& node = nodes_[n];
+    double plane = 0.0;
+    const int axis = flat_axis_of(node, c, geom, plane);
+    if (axis != node.flat_axis || (axis >= 0 && plane != node.flat_coord))
+      return "cell " + str(c[0], c[1], c[2]) + ": flat axis " + std::to_string(node.flat_axis) + ", expected " +
+             std::to_string(axis);
+    return "";
+  };
+  for (int64_t i = 0; i < dn_[0]; ++i)
+    for (int64_t j = 0; j < dn_[1]; ++j)
+      for (int64_t k = 0; k < dn_[2]; ++k) {
+        const int64_t c[3] = {dlo_[0] + i, dlo_[1] + j, dlo_[2] + k};
+        const int64_t d = dense_index(c[0], c[1], c[2]);
+        if (nodes_[d].level != 0) continue;
+        const std::string bad = check_flat(static_cast<int>(d), c);
+        if (!bad.empty()) return bad;
+      }
+  const uint64_t field = (uint64_t(1) << kBits) - 1;
+  for (const Slot& sl : slots_) {
+    if (sl.key == kEmpty || (sl.key >> (3 * kBits)) != 0) continue;
+    const int64_t c[3] = {int64_t((sl.key >> (2 * kBits)) & field) - kOffset, int64_t((sl.key >> kBits) & field) - kOffset,
+                          int64_t(sl.key & field) - kOffset};
+    const std::string bad = check_flat(sl.node, c);
+    if (!bad.empty()) return bad;
+  }
+  return "";
 }
 
 }  // namespace tw

@@ -24,6 +24,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "huge_page_allocator.h"
@@ -56,6 +57,14 @@ class TriangleGrid {
   void insert(int t, const TriangleCorners& g, Geometry geom);
   // Removes t; g must be the geometry it was inserted with (geom: the others' current corners).
   void erase(int t, const TriangleCorners& g, Geometry geom);
+  // Gives t, inserted with corners `before`, the corners `after` (geom: every triangle's current
+  // corners, t's being `after`). When `after` overlaps the same level-0 cells as `before` (a small
+  // move: wear steps move vertices by nanometres), t's entries get their new boxes in place and the
+  // content boxes of its cells and their ancestors grow where they no longer hold them; they are
+  // never shrunk here (a box larger than its content only lets queries visit a few more triangles,
+  // which the exact tests reject; erase() recomputes them exactly). Otherwise t is erased and
+  // re-inserted. Flat cells stay exact either way. Returns true when t was updated in place.
+  bool move(int t, const TriangleCorners& before, const TriangleCorners& after, Geometry geom);
   // Between begin_bulk() and end_bulk(), insertions skip the per-cell flat bookkeeping; end_bulk
   // does it once for every cell.
   void begin_bulk() { bulk_ = true; }
@@ -99,6 +108,14 @@ class TriangleGrid {
   // Statistics (tests, benchmarks).
   size_t cell_count(int level) const;
   size_t entry_count() const;  // triangle registrations in level-0 cells
+  size_t moves_in_place() const { return moves_in_place_; }  // move() calls that kept their cells
+  size_t moves_rebinned() const { return moves_rebinned_; }  // move() calls that erased and inserted
+  // Checks the whole index against the corners of the live triangles (live[t] != 0; geom: their
+  // corners): each is listed exactly in the cells insert() would choose, with the box insert() would
+  // store; content boxes hold their entries, and ancestors and the mesh box their descendants'
+  // entries (to 1e-9 cell sizes, far inside the queries' slack); every flat flag is what
+  // recompute_flat() gives. Returns "" or the first inconsistency. O(index); for tests.
+  std::string audit(Geometry geom, const std::vector<uint8_t>& live) const;
 
  private:
   // A triangle in a level-0 cell with its bounding box (clipped to the cell), as 16-bit fractions
@@ -215,6 +232,20 @@ class TriangleGrid {
   // Sets node n's box to the union of its entries (level 0) or of its children's boxes.
   void recompute_box(int n, int level, const int64_t c[3]);
   void recompute_flat(int n, const int64_t c[3], Geometry geom);
+  // The flat axis of a level-0 cell's contents (and the plane's coordinate), or -1.
+  int flat_axis_of(const Node& node, const int64_t c[3], Geometry geom, double& plane) const;
+  // The flat bookkeeping of level-0 cell n after its triangle t changed to corners g (t stays in
+  // the cell): O(1) when t lies in no axis-aligned plane (the cell cannot be flat), else exact.
+  void update_flat(int n, const int64_t c[3], const TriangleCorners& g, Geometry geom);
+  // Throws std::length_error when t's box (lo, hi) lies outside the cell keys' range.
+  void check_range(int t, const Vec3& lo, const Vec3& hi) const;
+  // Cells of R that insert() registers a triangle with corners g in, as bits in R's loop order
+  // (R.count() <= 64): all of R when it is one cell, else those g overlaps.
+  uint64_t overlap_mask(const Range& R, const TriangleCorners& g) const;
+  // Grows the content boxes of level-0 cell n (coordinates c) and of its ancestors, and the mesh
+  // box, to hold the entry box (lo, hi) (16-bit fractions of the cell); stops at the first
+  // ancestor that holds it.
+  void grow_upwards(int n, const int64_t c[3], const uint16_t lo[3], const uint16_t hi[3]);
   void grow_box(int n, int level, const int64_t c[3], const Vec3& lo, const Vec3& hi);
 
   class Found;
@@ -237,6 +268,7 @@ class TriangleGrid {
   size_t mask_ = 0, used_slots_ = 0;
   size_t live_nodes_ = 0;
   bool bulk_ = false;
+  size_t moves_in_place_ = 0, moves_rebinned_ = 0;
   Vec3 root_lo_ = Vec3::Zero(), root_hi_ = Vec3::Zero();  // grows only: a conservative mesh box
 };
 

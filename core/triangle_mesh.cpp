@@ -274,11 +274,14 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
   for (int v : ids) touched.insert(touched.end(), incident_[v].begin(), incident_[v].end());
   std::sort(touched.begin(), touched.end());
   touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
-  // Take the triangles out with their old geometry, move, put them back.
-  for (int t : touched) grid_.erase(t, rec_[t].g, geometry());
+  // Move every vertex and every record first, so that the index's flat-cell bookkeeping sees the
+  // final corners of all triangles; then each triangle goes from its old corners to its new ones
+  // (in place in its cells when it stays in them: the common case of small moves).
+  std::vector<TriangleCorners> before(touched.size());
+  for (size_t k = 0; k < touched.size(); ++k) before[k] = rec_[touched[k]].g;
   for (size_t i = 0; i < ids.size(); ++i) vertices_[ids[i]] = positions[i];
   for (int t : touched) update_geometry(t);
-  for (int t : touched) grid_.insert(t, rec_[t].g, geometry());
+  for (size_t k = 0; k < touched.size(); ++k) grid_.move(touched[k], before[k], rec_[touched[k]].g, geometry());
 }
 
 Vec3 TriangleMesh::normal(int t) const { return rec_[t].n; }

@@ -603,3 +603,153 @@ TEST(LocalUpdates, SaveAndLoadAreExact) {
   }
   EXPECT_EQ(a.add_triangle(Vec3i(0, 1, 2)), b.add_triangle(Vec3i(0, 1, 2)));
 }
+
+// ---------------------------------------------------------------------------------------------
+// vertex moves updated in place
+
+namespace {
+
+// The corners of every triangle slot, as the index's bookkeeping reads them (for TriangleGrid::audit).
+struct Corners {
+  std::vector<TriangleCorners> g;
+  std::vector<uint8_t> live;
+  explicit Corners(const TriangleMesh& m) {
+    for (int t = 0; t < m.triangle_slots(); ++t) {
+      const Vec3i& tri = m.triangle(t);
+      g.push_back({m.vertex(tri[0]), m.vertex(tri[1]), m.vertex(tri[2])});
+      live.push_back(m.alive(t) ? 1 : 0);
+    }
+  }
+  TriangleGrid::Geometry geometry() const {
+    return {this, [](const void* self, int t) -> const TriangleCorners& {
+              return static_cast<const Corners*>(self)->g[t];
+            }};
+  }
+};
+
+std::string audit(const TriangleMesh& m) {
+  const Corners c(m);
+  return m.grid().audit(c.geometry(), c.live);
+}
+
+// Contacts of `a` equal bit for bit those of a mesh freshly built from its arrays, with and without
+// the flat-cell shortcut; the index's queries return every triangle within reach (brute force).
+// Spheres over the floor (z = 0.1 before the moves), over the moved vertices and by the wall (x =
+// 0.95). Returns the number of spheres that touched.
+int expect_contacts_as_fresh(const TriangleMesh& a, const std::vector<int>& moved, uint64_t seed) {
+  std::vector<Vec3i> tris;
+  std::vector<int> ids;  // fresh id -> a's id
+  a.live_triangles(tris, ids);
+  TriangleMeshOptions general;
+  general.flat_cells = false;
+  const TriangleMesh fresh(a.vertices(), tris), fresh_general(a.vertices(), tris, general);
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-0.05, 1.05), f(0.05, 0.999), lr(-2.5, -1.2);
+  int touched = 0;
+  for (int q = 0; q < 4000; ++q) {
+    const double r = std::pow(10.0, lr(rng));
+    const double depth = r * f(rng);
+    Vec3 x;
+    switch (q % 3) {
+      case 0: x = Vec3(u(rng), u(rng), 0.1 + (q % 7 == 0 ? -depth : depth)); break;
+      case 1: x = a.vertex(moved[q % moved.size()]) + Vec3(0.3 * r * f(rng), -0.2 * r * f(rng), depth); break;
+      default: x = Vec3(0.95 - depth, u(rng), 0.1 + 0.5 * f(rng)); break;
+    }
+    const auto ta = query(a, x, r), tb = query(fresh, x, r), tc = query(fresh_general, x, r);
+    EXPECT_EQ(ta.size(), tb.size()) << "x = " << x.transpose() << " r = " << r;
+    EXPECT_EQ(ta.size(), tc.size()) << "x = " << x.transpose() << " r = " << r;
+    if (ta.size() != tb.size() || ta.size() != tc.size()) return touched;
+    for (size_t k = 0; k < ta.size(); ++k) {
+      for (const auto* t : {&tb[k], &tc[k]}) {
+        EXPECT_EQ(ta[k].point, t->point);
+        EXPECT_EQ(ta[k].normal, t->normal);
+        EXPECT_EQ(ta[k].overlap, t->overlap);
+        EXPECT_EQ(ta[k].feature, ids[t->feature]);
+      }
+    }
+    touched += !ta.empty();
+    if (q % 4 == 0) {  // the superset property of the in-place boxes
+      std::set<int> visited;
+      a.grid().query(x, r, [&](int t) { visited.insert(t); });
+      for (int t = 0; t < a.triangle_slots(); ++t) {
+        const Vec3i& tri = a.triangle(t);
+        if (a.alive(t) && brute_distance(x, a.vertex(tri[0]), a.vertex(tri[1]), a.vertex(tri[2])) < r) {
+          EXPECT_TRUE(visited.count(t)) << "triangle " << t << " missed for x = " << x.transpose() << " r = " << r;
+        }
+      }
+    }
+  }
+  return touched;
+}
+
+}  // namespace
+
+// Wear moves vertices by nanometres every step: a triangle that stays in its cells is updated in
+// place (new entry boxes, content boxes grown, never shrunk), one that leaves them is re-binned.
+// Either way the index must stay what the queries need: after moves that stay in their cells, moves
+// that cross cells, and moves out of and back into a flat plane, the index is consistent (audit:
+// every entry where and as insert() puts it, boxes holding their contents, flat flags exact) and the
+// contacts equal a fresh mesh's bit for bit, with and without the flat-cell shortcut.
+TEST(LocalUpdates, InPlaceMovesMatchAFreshMesh) {
+  Arrays m = flat_square(40, 1.0, 0, 0, 0.1, true, 0.3, 3);  // a floor: flat cells
+  const size_t first = m.t.size();
+  twtest::append(m, twtest::mapped(flat_square(20, 1.0, 0, 0, 0.0, false, 0.2, 4),
+                                   [](Vec3 p) { return Vec3(0.95, p.x(), 0.1 + p.y()); }));
+  twtest::orient_along(m, first, Vec3(-1, 0, 0));  // a wall facing -x: flat cells along x
+  TriangleMesh mesh(m.v, m.t);
+  ASSERT_EQ(audit(mesh), "");
+  const size_t flat0 = mesh.grid().flat_cell_count();
+  ASSERT_GT(flat0, mesh.grid().cell_count(0) / 2);
+  const int floor_vertices = 41 * 41;
+  std::mt19937_64 rng(51);
+  std::uniform_int_distribution<int> floor_vertex(0, floor_vertices - 1), any_vertex(0, mesh.vertex_count() - 1);
+  std::uniform_real_distribution<double> s(-1.0, 1.0);
+  const double h = mesh.grid().cell_size();
+
+  // 1. Wear-like moves: nanometres along the floor's normal (out of its plane), in batches as the
+  // surface wall makes them; some of tens of micrometres (tens of the entry boxes' quanta of 1/65535
+  // cell: the boxes change, the cells do not); a few in the plane (the cell may stay flat:
+  // recomputed exactly).
+  std::vector<int> moved;
+  for (int batch = 0; batch < 60; ++batch) {
+    std::vector<int> ids;
+    std::vector<Vec3> to;
+    for (int k = 0; k < 4; ++k) {
+      const int v = floor_vertex(rng);
+      if (std::find(ids.begin(), ids.end(), v) != ids.end()) continue;
+      ids.push_back(v);
+      const double dz = (batch % 6 == 4 ? -3e-5 : -1e-9) * (1.5 + s(rng));
+      const Vec3 d = batch % 6 == 5 ? Vec3(1e-9 * s(rng), 1e-9 * s(rng), 0.0) : Vec3(0, 0, dz);
+      to.push_back(mesh.vertex(v) + d);
+    }
+    mesh.move_vertices(ids, to);
+    moved.insert(moved.end(), ids.begin(), ids.end());
+  }
+  EXPECT_GT(mesh.grid().moves_in_place(), 500u);
+  EXPECT_LT(mesh.grid().moves_rebinned(), mesh.grid().moves_in_place() / 50);
+  EXPECT_EQ(audit(mesh), "");
+  const size_t flat1 = mesh.grid().flat_cell_count();
+  EXPECT_LT(flat1, flat0);  // the cells around the lowered vertices are no longer flat
+  EXPECT_GT(expect_contacts_as_fresh(mesh, moved, 52), 1000);
+
+  // 2. Moves across cells: up to 0.4 cell sizes in any direction, one by one and batched.
+  const size_t rebinned1 = mesh.grid().moves_rebinned();
+  for (int k = 0; k < 150; ++k) {
+    const int v = any_vertex(rng);
+    mesh.move_vertex(v, mesh.vertex(v) + 0.4 * h * Vec3(s(rng), s(rng), 0.2 * s(rng)));
+    moved.push_back(v);
+  }
+  EXPECT_GT(mesh.grid().moves_rebinned(), rebinned1 + 50);
+  EXPECT_EQ(audit(mesh), "");
+  EXPECT_GT(expect_contacts_as_fresh(mesh, moved, 53), 1000);
+
+  // 3. Everything back to where it was (one batch): the moved triangles re-enter their planes and
+  // their cells are flat again, exactly as many as at the start.
+  std::vector<int> all(mesh.vertex_count());
+  std::vector<Vec3> back;
+  for (int v = 0; v < mesh.vertex_count(); ++v) all[v] = v, back.push_back(m.v[v]);
+  mesh.move_vertices(all, back);
+  EXPECT_EQ(audit(mesh), "");
+  EXPECT_EQ(mesh.grid().flat_cell_count(), flat0);
+  EXPECT_GT(expect_contacts_as_fresh(mesh, moved, 54), 1000);
+}
