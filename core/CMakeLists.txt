@@ -8,6 +8,7 @@ add_library(tetwear_core STATIC
   half_space_wall.cpp
   boundaries.cpp
   neighbor_list.cpp
+  wall_candidates.cpp
   simulation.cpp
   triangle_geometry.cpp
   triangle_grid.cpp

@@ -57,8 +57,9 @@ struct ContactConstants {
 ContactConstants contact_constants(const ContactParams& p);
 
 // Evaluates normal, sliding, rolling and torsion forces for one contact and updates its history.
-ContactResult evaluate_contact(const ContactParams& p, const ContactConstants& k, const ContactGeometry& g,
-                               double dt, ContactHistory& h);
+// (Defined inline in contact_laws_impl.h.)
+inline ContactResult evaluate_contact(const ContactParams& p, const ContactConstants& k, const ContactGeometry& g,
+                                      double dt, ContactHistory& h);
 // Convenience form that derives the constants first (tests, one-off evaluations).
 inline ContactResult evaluate_contact(const ContactParams& p, const ContactGeometry& g, double dt,
                                       ContactHistory& h) {
@@ -66,3 +67,5 @@ inline ContactResult evaluate_contact(const ContactParams& p, const ContactGeome
 }
 
 }  // namespace tw
+
+#include "contact_laws_impl.h"

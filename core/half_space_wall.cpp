@@ -31,6 +31,14 @@ bool inside_all(const std::vector<HalfSpace>& faces, const Vec3& y, size_t skip_
 
 }  // namespace
 
+bool HalfSpaceWall::may_reach(const Vec3& x_world, double reach) const {
+  // The distance to a convex solid is at least its largest signed face-plane distance.
+  const Vec3 x = is_static_ ? x_world : pose_.to_body(x_world);
+  for (const HalfSpace& f : faces_)
+    if (f.normal.dot(x) - f.offset >= reach) return false;
+  return true;
+}
+
 void HalfSpaceWall::touches(const Vec3& x_world, double r, std::vector<WallTouch>& out) const {
   if (faces_.size() == 1 && is_static_) {
     // The common case, a fixed plane: one signed distance.

@@ -18,6 +18,8 @@ class HalfSpaceWall final : public Wall {
   explicit HalfSpaceWall(std::vector<HalfSpace> faces);
   std::string kind() const override { return "half_spaces"; }
   void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const override;
+  bool has_reach_test() const override { return true; }
+  bool may_reach(const Vec3& x, double reach) const override;
   const std::vector<HalfSpace>& faces() const { return faces_; }
   // Drawing: the boundary clipped to a box (world frame), for output.
   void set_display_box(const Vec3& lo, const Vec3& hi) { box_lo_ = lo; box_hi_ = hi; }

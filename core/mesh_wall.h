@@ -20,6 +20,11 @@ class MeshWall final : public Wall {
 
   std::string kind() const override { return "mesh"; }
   void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const override;
+  bool has_reach_test() const override { return true; }
+  bool may_reach(const Vec3& x, double reach) const override { return mesh_.may_reach(pose_.to_body(x), reach); }
+  double extent_about(const Vec3& centre) const override { return mesh_.extent_about(centre); }
+  // Edits through mesh() between runs: moves count as travel, added triangles as jumps.
+  SurfaceChange surface_change() const override { return {mesh_.vertex_travel_m(), mesh_.triangles_added()}; }
 
   // Contact statistics: every contact record of this wall (serially, after the forces).
   bool wants_contact_records() const override { return true; }

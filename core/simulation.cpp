@@ -26,6 +26,7 @@ size_t Simulation::add_particle(const Vec3& x, double radius, double density, co
   particles_.force[i] = particles_.mass[i] * params_.gravity;  // first half kick feels gravity
   wall_history_.emplace_back();
   neighbors_.invalidate();
+  wall_candidates_.invalidate();
   return i;
 }
 
@@ -33,6 +34,7 @@ int Simulation::add_wall(std::shared_ptr<Wall> wall) {
   if (!wall) throw std::invalid_argument("add_wall: wall is null");
   wall->set_time(time_);
   walls_.push_back(std::move(wall));
+  wall_candidates_.invalidate();
   forces_valid_ = false;
   return static_cast<int>(walls_.size()) - 1;
 }
@@ -44,6 +46,7 @@ void Simulation::set_periodic(int axis, double lo, double hi) {
   periodic_.lo[axis] = lo;
   periodic_.hi[axis] = hi;
   neighbors_.invalidate();
+  wall_candidates_.invalidate();
 }
 
 void Simulation::set_threads(int n) {
@@ -137,7 +140,10 @@ void Simulation::insert_particles() {
       particles_.force[i] = particles_.mass[i] * params_.gravity;
       wall_history_.emplace_back();
     }
-    if (particles_.size() != before) neighbors_.invalidate();
+    if (particles_.size() != before) {
+      neighbors_.invalidate();
+      wall_candidates_.invalidate();
+    }
   }
 }
 
@@ -154,6 +160,7 @@ void Simulation::delete_particles() {
   int64_t k = 0;
   for (size_t i = 0; i < n; ++i) new_index[i] = flag[i] ? -1 : k++;
   neighbors_.remap(new_index);
+  wall_candidates_.invalidate();
   size_t w = 0;
   for (size_t i = 0; i < n; ++i)
     if (!flag[i]) wall_history_[w++] = std::move(wall_history_[i]);
@@ -165,10 +172,12 @@ void Simulation::delete_particles() {
 void Simulation::compute_forces() {
   ensure_skin();
   if (neighbors_.needs_rebuild(particles_, periodic_)) neighbors_.build(particles_, periodic_);
+  const bool cull = params_.wall_candidates && !walls_.empty();
+  if (cull && wall_candidates_.stale(particles_, periodic_, walls_, neighbors_.skin))
+    wall_candidates_.build(particles_, walls_, neighbors_.skin);
   const size_t n = particles_.size();
   const size_t npairs = neighbors_.partner.size();
   pair_force_.resize(npairs);
-  pair_torque_i_.resize(npairs);
   pair_torque_j_.resize(npairs);
   const ContactParams& cp = params_.contact;
   const ContactConstants kc = contact_constants(cp);
@@ -176,14 +185,19 @@ void Simulation::compute_forces() {
   auto& P = particles_;
   auto& NL = neighbors_;
   const bool periodic = periodic_.any();
+  const Vec3 gravity = params_.gravity;
 
-  // 1. Particle pairs: each pair is evaluated once, by the thread that owns its first particle.
+  // 1. Particle pairs: each pair is evaluated once, by the thread that owns its first particle i,
+  // which sums its own share (gravity first, then its pairs in list order) and leaves the reaction
+  // for j. Every sum has a fixed order, so results do not depend on the thread count.
   size_t contacts = 0;
   double elastic = 0.0;
 #pragma omp parallel for schedule(static) reduction(+ : contacts) reduction(+ : elastic)
   for (size_t i = 0; i < n; ++i) {
     const Vec3 xi = P.position[i];
     const double ri = P.radius[i];
+    Vec3 fi = P.mass[i] * gravity;
+    Vec3 ti = Vec3::Zero();
     for (uint32_t k = NL.start[i]; k < NL.start[i + 1]; ++k) {
       const uint32_t j = NL.partner[k];
       const Vec3 d = periodic ? periodic_.wrap_delta(xi - P.position[j]) : Vec3(xi - P.position[j]);
@@ -205,16 +219,19 @@ void Simulation::compute_forces() {
       g.eff_radius = ri * P.radius[j] / rs;
       const ContactResult r = evaluate_contact(cp, kc, g, dt, NL.history[k]);
       NL.touching[k] = 1;
+      fi += r.force_i;
+      ti += r.torque_i;
       pair_force_[k] = r.force_i;
-      pair_torque_i_[k] = r.torque_i;
       pair_torque_j_[k] = r.torque_partner;
       ++contacts;
       elastic += r.elastic_energy;
     }
+    P.force[i] = fi;
+    P.torque[i] = ti;
   }
   pp_contacts_ = contacts;
 
-  // 2. Gather per particle in a fixed order, then walls. Results do not depend on thread count.
+  // 2. Per particle, in a fixed order: the reactions of pairs where it is the partner, then walls.
   // Contact records are made only for walls that use them (wear, or per-triangle statistics):
   // a scene that asks for neither pays nothing.
   std::vector<uint8_t> record(walls_.size());
@@ -231,7 +248,8 @@ void Simulation::compute_forces() {
     wall_force[k].assign(walls_.size(), Vec3::Zero());
   }
   size_t wall_contacts = 0;
-  const Vec3 gravity = params_.gravity;
+  const size_t nwalls = walls_.size();
+  const size_t tracked = std::min(nwalls, WallCandidates::kTracked);
 #pragma omp parallel num_threads(nthreads) reduction(+ : wall_contacts) reduction(+ : elastic)
   {
     std::vector<WallTouch> touches;
@@ -240,19 +258,19 @@ void Simulation::compute_forces() {
     auto& wf = wall_force[omp_get_thread_num()];
 #pragma omp for schedule(static)
     for (size_t i = 0; i < n; ++i) {
-      Vec3 f = P.mass[i] * gravity;
-      Vec3 t = Vec3::Zero();
-      for (uint32_t k = NL.start[i]; k < NL.start[i + 1]; ++k)
-        if (NL.touching[k]) { f += pair_force_[k]; t += pair_torque_i_[k]; }
+      Vec3 f = P.force[i];
+      Vec3 t = P.torque[i];
       for (uint32_t q = NL.rstart[i]; q < NL.rstart[i + 1]; ++q) {
         const uint32_t k = NL.rpair[q];
         if (NL.touching[k]) { f -= pair_force_[k]; t += pair_torque_j_[k]; }
       }
-      if (!walls_.empty()) {
+      const uint64_t candidates = cull ? wall_candidates_.mask(i) : (nwalls ? ~uint64_t(0) : 0);
+      if (candidates != 0 || nwalls > tracked || !wall_history_[i].empty()) {
         auto& hist = wall_history_[i];
         next.clear();
         const Vec3 xi = P.position[i];
-        for (size_t w = 0; w < walls_.size(); ++w) {
+        for (size_t w = 0; w < nwalls; ++w) {
+          if (w < tracked && !((candidates >> w) & 1)) continue;  // cannot reach i before the next rebuild
           touches.clear();
           walls_[w]->touches(xi, P.radius[i], touches);
           const Pose& pose = walls_[w]->pose();
@@ -447,6 +465,7 @@ void Simulation::load_state(const std::vector<char>& bytes) {
   forces_valid_ = r.get<bool>();
   particles_.load_state(r);
   neighbors_.load_state(r);
+  wall_candidates_.invalidate();  // not state: rebuilt at the next force evaluation
   const auto nh = r.get<uint64_t>();
   if (nh != particles_.size()) throw std::runtime_error("checkpoint is corrupt: wall history count");
   wall_history_.resize(nh);

@@ -1,7 +1,7 @@
 #pragma once
 // One simulation object with explicit stepping. A scene is composed by adding particles, walls and
 // boundaries; nothing is subclassed per case. Data flows one way each step:
-//   insert -> half kick -> drift -> wrap/delete -> neighbour list -> forces -> half kick -> wear
+//   insert -> half kick -> drift -> wrap/delete -> neighbour lists -> forces -> half kick -> wear
 #include <memory>
 #include <optional>
 #include <string>
@@ -12,6 +12,7 @@
 #include "neighbor_list.h"
 #include "particles.h"
 #include "wall.h"
+#include "wall_candidates.h"
 #include "wear.h"
 
 namespace tw {
@@ -22,6 +23,9 @@ struct SimulationParams {
   ContactParams contact;
   double skin_m = 0.0;                // neighbour-list skin; 0: 0.2 * smallest expected radius
   int threads = 1;
+  // Per-particle lists of the walls that may touch it (wall_candidates.h): the same forces bit for
+  // bit, without querying far walls every step. Off only to check that claim.
+  bool wall_candidates = true;
 };
 
 struct StepStats {
@@ -76,6 +80,7 @@ class Simulation {
   double total_debris() const { return total_debris_; }
   size_t deleted_particles() const { return deleted_; }
   int64_t neighbors_builds() const { return neighbors_.builds; }
+  int64_t wall_candidate_builds() const { return wall_candidates_.builds(); }
 
   // --- checkpoint ------------------------------------------------------------------------------
   std::vector<char> save_state() const;
@@ -97,6 +102,7 @@ class Simulation {
   int64_t step_ = 0;
   Particles particles_;
   NeighborList neighbors_;
+  WallCandidates wall_candidates_;   // walls each particle may touch until the next rebuild
   PeriodicAxes periodic_;
   std::vector<std::shared_ptr<Wall>> walls_;
   std::vector<BoxInserter> inserters_;
@@ -118,8 +124,9 @@ class Simulation {
   double elastic_energy_ = 0.0;
   bool forces_valid_ = false;
   std::vector<Vec3> wall_force_;
-  // Per-pair results of the last force evaluation (indexed like the neighbour list).
-  std::vector<Vec3> pair_force_, pair_torque_i_, pair_torque_j_;
+  // Per-pair reactions of the last force evaluation (indexed like the neighbour list): the force on
+  // i (minus it on j) and the torque on j, gathered by j after the pair loop.
+  std::vector<Vec3> pair_force_, pair_torque_j_;
   // Per-thread scratch of the force loop (not state): wall contact records and wall forces.
   std::vector<std::vector<WallContactRecord>> thread_records_;
   std::vector<std::vector<Vec3>> thread_wall_force_;

@@ -81,6 +81,12 @@ class TriangleGrid {
     return live_nodes_ != 0 && box_distance2(x, root_lo_, root_hi_) <= reach * reach;
   }
 
+  // A conservative box around every triangle in the index (it only grows), body frame.
+  void bounds(Vec3& lo, Vec3& hi) const {
+    lo = root_lo_ - Vec3::Constant(pad_);
+    hi = root_hi_ + Vec3::Constant(pad_);
+  }
+
   // Calls visit(t) once for every triangle t whose box, in a level-0 cell the ball (x, r) may
   // reach, the ball may reach: a superset of the triangles within distance r of x. Before the
   // visits of a batch of cells, prefetch(t) is called for each of its triangles, so that the

@@ -220,6 +220,7 @@ int TriangleMesh::add_vertex(const Vec3& x) {
 
 int TriangleMesh::add_triangle(const Vec3i& tri) {
   check_triangle(tri, "add_triangle");
+  ++triangles_added_;
   int t;
   if (!free_slots_.empty()) {
     t = free_slots_.back();
@@ -270,6 +271,10 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
       throw std::invalid_argument("triangle mesh: move_vertices: non-finite position for vertex " +
                                   std::to_string(ids[i]));
   }
+  double largest_move = 0.0;
+  for (size_t i = 0; i < ids.size(); ++i)
+    largest_move = std::max(largest_move, (positions[i] - vertices_[ids[i]]).norm());
+  vertex_travel_m_ += largest_move;
   std::vector<int> touched;
   for (int v : ids) touched.insert(touched.end(), incident_[v].begin(), incident_[v].end());
   std::sort(touched.begin(), touched.end());
@@ -282,6 +287,14 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
   for (size_t i = 0; i < ids.size(); ++i) vertices_[ids[i]] = positions[i];
   for (int t : touched) update_geometry(t);
   for (size_t k = 0; k < touched.size(); ++k) grid_.move(touched[k], before[k], rec_[touched[k]].g, geometry());
+}
+
+double TriangleMesh::extent_about(const Vec3& c) const {
+  if (grid_.empty()) return 0.0;
+  Vec3 lo, hi;
+  grid_.bounds(lo, hi);
+  const Vec3 far = (lo - c).cwiseAbs().cwiseMax((hi - c).cwiseAbs());
+  return far.norm();
 }
 
 Vec3 TriangleMesh::normal(int t) const { return rec_[t].n; }

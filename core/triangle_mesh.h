@@ -72,6 +72,21 @@ class TriangleMesh {
     if (r > 0.0 && grid_.reaches(x, r)) touches_near(x, r, out);
   }
 
+  // False only when no live triangle lies within `reach` of x (body frame): the test by which the
+  // simulation keeps a wall off a particle's candidate list until the next neighbour-list rebuild.
+  bool may_reach(const Vec3& x, double reach) const {
+    if (!(reach > 0.0) || !grid_.reaches(x, reach)) return false;
+    bool any = false;
+    grid_.query(x, reach, [&](int) { any = true; });
+    return any;
+  }
+  // Radius of a ball about c (body frame) that holds every triangle (for motion bounds).
+  double extent_about(const Vec3& c) const;
+  // Running bounds on how the surface changed since construction: the sum over move_vertices calls
+  // of the largest single vertex move (m), and the number of add_triangle calls.
+  double vertex_travel_m() const { return vertex_travel_m_; }
+  int64_t triangles_added() const { return triangles_added_; }
+
   int vertex_count() const { return static_cast<int>(vertices_.size()); }
   int triangle_slots() const { return static_cast<int>(triangles_.size()); }
   int live_triangle_count() const { return live_count_; }
@@ -121,6 +136,8 @@ class TriangleMesh {
   double patch_angle_ = TriangleMeshOptions().patch_angle_rad;
   double patch_cos_ = 0.0;
   bool flat_cells_ = true;
+  double vertex_travel_m_ = 0.0;
+  int64_t triangles_added_ = 0;
 };
 
 }  // namespace tw

@@ -2,6 +2,7 @@
 // The wall interface every wall type implements. Kept flat: concrete walls derive from Wall only
 // and reuse geometry by composition (a wearable wall owns a TriangleMesh, it is not one).
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,12 @@ struct WallTouch {
   Vec3 normal;           // unit, from the wall towards the sphere centre
   double overlap = 0.0;  // m, > 0
   int64_t feature = -1;  // wall-defined id of the touched element (triangle, plane)
+};
+
+// How a wall's surface has changed since it was built, as running totals (see Wall::surface_change).
+struct SurfaceChange {
+  double travel_m = 0.0;  // bound on how far any surface point has moved (sum of per-update maxima)
+  int64_t jumps = 0;      // changes that no distance bounds (triangles added outside the solid)
 };
 
 // Per-element fields a wall exposes for output (name -> one value per output cell).
@@ -43,6 +50,22 @@ class Wall {
   // Appends the contact patches of a sphere centred at x (world) with radius r: at most one per
   // contiguous patch. Must be thread-safe (called concurrently for different spheres).
   virtual void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const = 0;
+
+  // Neighbour candidates. The simulation keeps, per particle, the walls that may touch it before the
+  // next neighbour-list rebuild, and queries only those; what it needs from a wall is below. A wall
+  // that overrides nothing is queried for every particle every step (always correct).
+  //
+  // may_reach: false only when no point of the surface lies within `reach` of the world point x.
+  virtual bool may_reach(const Vec3& x, double reach) const { return true; }
+  // Radius of a body-frame ball about `centre` that holds the whole surface (infinite when
+  // unbounded): bounds how far surface points travel when the pose rotates.
+  virtual double extent_about(const Vec3& centre) const { return std::numeric_limits<double>::infinity(); }
+  // Geometry changes since construction. Changes that only take material away (the solid after is
+  // inside the solid before, as when a tetrahedral wall removes elements) move no surface point
+  // closer to a particle outside and need not be counted.
+  virtual SurfaceChange surface_change() const { return {}; }
+  // True when may_reach is meaningful (the default answers "maybe" to everything).
+  virtual bool has_reach_test() const { return false; }
 
   // Wear: walls that can wear take debris volumes; others ignore them.
   virtual bool wearable() const { return false; }

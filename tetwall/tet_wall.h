@@ -113,6 +113,11 @@ class TetWall : public Wall {
 
   std::string kind() const override { return "tet"; }
   void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const override;
+  bool has_reach_test() const override { return true; }
+  bool may_reach(const Vec3& x, double reach) const override { return mesh_.may_reach(pose_.to_body(x), reach); }
+  double extent_about(const Vec3& centre) const override { return mesh_.extent_about(centre); }
+  // Element removal adds only faces inside the old solid (no jump); collapse moves count as travel.
+  SurfaceChange surface_change() const override { return {mesh_.vertex_travel_m(), 0}; }
   bool wearable() const override { return true; }
   void deposit(const WallContactRecord& c, double debris_m3) override;
   void end_step(double t, int64_t step) override;

@@ -1,0 +1,56 @@
+#pragma once
+// Which walls may touch which particle: the wall side of the Verlet list. A wall joins particle i's
+// list when its surface may lie within r_i + skin of the centre. The lists are rebuilt when the
+// largest particle move plus the largest wall-surface move since the build (prescribed motion from
+// the poses, wear from Wall::surface_change) exceeds the skin, so a wall off the list cannot reach
+// its sphere, and the forces are bit for bit those of querying every wall every step.
+//
+// The lists keep their own reference positions, so they never force a rebuild of the particle
+// list; they are not part of checkpoints (a resumed run rebuilds them, with the same results).
+//
+// Walls without a reach test (Wall::has_reach_test), rotating unbounded walls and walls beyond the
+// first 64 are queried for every particle every step.
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "boundaries.h"
+#include "particles.h"
+#include "wall.h"
+
+namespace tw {
+
+class WallCandidates {
+ public:
+  using Walls = std::vector<std::shared_ptr<Wall>>;
+  static constexpr size_t kTracked = 64;
+
+  // True when the lists must be rebuilt before the next force evaluation.
+  bool stale(const Particles& p, const PeriodicAxes& periodic, const Walls& walls, double skin) const;
+  void build(const Particles& p, const Walls& walls, double skin);
+  // After any change of the particle set or the walls.
+  void invalidate() { valid_ = false; }
+
+  // Bit w set: wall w (w < kTracked) may touch particle i. Untracked walls are always set.
+  uint64_t mask(size_t i) const { return mask_[i]; }
+  int64_t builds() const { return builds_; }
+
+ private:
+  struct Reference {
+    bool tracked = false;
+    Pose pose;             // at the build
+    SurfaceChange change;  // at the build
+    double extent = 0.0;   // body-frame radius about the rotation centre (may be infinite)
+  };
+  // How far any surface point of the wall may have moved since the build (m).
+  static double travel(const Wall& w, const Reference& ref);
+
+  std::vector<uint64_t> mask_;
+  std::vector<Vec3> ref_position_;
+  std::vector<Reference> ref_;
+  double skin_ = 0.0;
+  int64_t builds_ = 0;
+  bool valid_ = false;
+};
+
+}  // namespace tw
