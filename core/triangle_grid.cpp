@@ -76,10 +76,19 @@ void corners_box(const TriangleCorners& g, Vec3& lo, Vec3& hi) {
 // The box (tlo, thi) clipped to the inflated cell (base, size), as 16-bit fractions rounded outward.
 void quantise_box(const Vec3& tlo, const Vec3& thi, const Vec3& base, double size, uint16_t lo[3], uint16_t hi[3]) {
   const Vec3 blo = tlo.cwiseMax(base), bhi = thi.cwiseMin(base + Vec3::Constant(size));
+  const double inv = 1.0 / size;
   for (int a = 0; a < 3; ++a) {
-    lo[a] = quant_down((blo[a] - base[a]) / size);
-    hi[a] = quant_up((bhi[a] - base[a]) / size);
+    lo[a] = quant_down((blo[a] - base[a]) * inv);
+    hi[a] = quant_up((bhi[a] - base[a]) * inv);
   }
+}
+
+// Does the triangle g overlap the closed box [lo, hi]? A corner inside answers at once (the common
+// case of a small triangle in a few cells); else the separating-axis test. insert(), erase(), move()
+// and audit() all decide with this one predicate, so they agree on every cell.
+bool cell_overlap(const TriangleCorners& g, const Vec3& lo, const Vec3& hi) {
+  auto inside = [&](const Vec3& p) { return (lo.array() <= p.array()).all() && (p.array() <= hi.array()).all(); };
+  return inside(g.a) || inside(g.b) || inside(g.c) || triangle_box_overlap(g.a, g.b, g.c, lo, hi);
 }
 
 // Do all three corners share one coordinate along some axis? (Only such triangles make flat cells.)
@@ -108,7 +117,8 @@ void TriangleGrid::reset(double cell_size_m, const Vec3& origin, int levels) {
   used_slots_ = 0;
   live_nodes_ = 0;
   bulk_ = false;
-  moves_in_place_ = moves_rebinned_ = 0;
+  moves_unchanged_ = moves_in_place_ = moves_rebinned_ = 0;
+  placement_.clear();
   for (int a = 0; a < 3; ++a) dlo_[a] = dn_[a] = 0;
   const double inf = std::numeric_limits<double>::infinity();
   root_lo_ = Vec3::Constant(inf);
@@ -318,6 +328,16 @@ void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
   check_range(t, tlo, thi);
   const Range R = range0(tlo - Vec3::Constant(pad_), thi + Vec3::Constant(pad_));
   const bool single = R.count() == 1;
+  if (static_cast<size_t>(t) >= placement_.size()) placement_.resize(static_cast<size_t>(t) + 1);
+  Placement& place = placement_[t];
+  place.held_lo = tlo;
+  place.held_hi = thi;
+  place.cells = 0;
+  for (int a = 0; a < 3; ++a) {
+    place.lo[a] = static_cast<int32_t>(R.lo[a]);
+    place.hi[a] = static_cast<int32_t>(R.hi[a]);
+  }
+  const bool recorded = R.count() <= kMoveCells;
   for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
     for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
       for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
@@ -326,7 +346,8 @@ void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
         double size;
         frame(0, c, base, size);
         const Vec3 clo = base, chi = base + Vec3::Constant(size);
-        if (!single && !triangle_box_overlap(g.a, g.b, g.c, clo, chi)) continue;
+        if (!single && !cell_overlap(g, clo, chi)) continue;
+        if (recorded) place.cells |= range_bit(R, i, j, k);
         int n = find_cell(0, i, j, k);
         bool fresh = n < 0;
         if (fresh) n = create(0, i, j, k);
@@ -379,7 +400,7 @@ void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom) {
         Vec3 base;
         double size;
         frame(0, c, base, size);
-        if (!single && !triangle_box_overlap(g.a, g.b, g.c, base, base + Vec3::Constant(size))) continue;
+        if (!single && !cell_overlap(g, base, base + Vec3::Constant(size))) continue;
         const int n = find_cell(0, i, j, k);
         if (n < 0) continue;
         Node& node = nodes_[n];
@@ -416,23 +437,6 @@ void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom) {
           if (same) break;
         }
       }
-}
-
-uint64_t TriangleGrid::overlap_mask(const Range& R, const TriangleCorners& g) const {
-  const int ncell = static_cast<int>(R.count());
-  if (ncell == 1) return 1;
-  uint64_t mask = 0;
-  int bit = 0;
-  for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
-    for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
-      for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k, ++bit) {
-        const int64_t c[3] = {i, j, k};
-        Vec3 base;
-        double size;
-        frame(0, c, base, size);
-        if (triangle_box_overlap(g.a, g.b, g.c, base, base + Vec3::Constant(size))) mask |= uint64_t(1) << bit;
-      }
-  return mask;
 }
 
 void TriangleGrid::update_flat(int n, const int64_t c[3], const TriangleCorners& g, Geometry geom) {
@@ -475,50 +479,76 @@ void TriangleGrid::grow_upwards(int n, const int64_t c[3], const uint16_t lo[3],
   }
 }
 
+uint64_t TriangleGrid::cells_of(const Range& R, const TriangleCorners& g) const {
+  if (R.count() == 1) return 1;
+  uint64_t cells = 0;
+  for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
+    for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
+      for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
+        const int64_t c[3] = {i, j, k};
+        Vec3 base;
+        double size;
+        frame(0, c, base, size);
+        if (cell_overlap(g, base, base + Vec3::Constant(size))) cells |= range_bit(R, i, j, k);
+      }
+  return cells;
+}
+
 bool TriangleGrid::move(int t, const TriangleCorners& before, const TriangleCorners& after, Geometry geom) {
-  Vec3 blo, bhi, tlo, thi;
-  corners_box(before, blo, bhi);
+  Vec3 tlo, thi;
   corners_box(after, tlo, thi);
-  const Vec3 pad = Vec3::Constant(pad_);
-  const Range Rb = range0(blo - pad, bhi + pad), R = range0(tlo - pad, thi + pad);
-  bool same = R.count() <= 64;
-  for (int a = 0; a < 3 && same; ++a) same = Rb.lo[a] == R.lo[a] && Rb.hi[a] == R.hi[a];
-  uint64_t mask = 0;
-  if (same) {
-    mask = overlap_mask(R, after);
-    same = mask == overlap_mask(R, before);
-  }
+  const Range R = range0(tlo - Vec3::Constant(pad_), thi + Vec3::Constant(pad_));
+  if (static_cast<size_t>(t) >= placement_.size())
+    throw std::logic_error("triangle grid: move: triangle " + std::to_string(t) + " is not indexed");
+  Placement& place = placement_[t];
+  // The same cells as recorded? (The same range, then the same overlapped cells in it.) Equal
+  // ranges also keep t within the cell keys' range, which insert() checked for the recorded one.
+  bool same = place.cells != 0;
+  for (int a = 0; a < 3 && same; ++a) same = place.lo[a] == R.lo[a] && place.hi[a] == R.hi[a];
+  if (same) same = cells_of(R, after) == place.cells;
   if (!same) {  // t changes cells: re-bin it
     erase(t, before, geom);
     insert(t, after, geom);
     ++moves_rebinned_;
     return false;
   }
+  // A triangle in no axis plane, before and after, leaves every flat flag as it is: its cells
+  // were not flat (update_flat and recompute_flat saw it there) and cannot become flat.
+  const bool flat_unaffected = !in_axis_plane(before) && !in_axis_plane(after);
+  // Unchanged while the recorded box holds t and is not more than twice the margin larger (a
+  // triangle that shrank gets tighter boxes).
+  const double loose = 2.0 * kMoveMargin * h_;
+  if (flat_unaffected && (place.held_lo.array() <= tlo.array()).all() && (thi.array() <= place.held_hi.array()).all() &&
+      (tlo.array() - loose <= place.held_lo.array()).all() && (place.held_hi.array() <= thi.array() + loose).all()) {
+    ++moves_unchanged_;
+    return true;
+  }
   ++moves_in_place_;
-  check_range(t, tlo, thi);  // the same cells as before, so in range; kept for the invariant
-  int bit = 0;
+  const Vec3 margin = Vec3::Constant(kMoveMargin * h_);
+  place.held_lo = tlo - margin;
+  place.held_hi = thi + margin;
   for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
     for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
-      for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k, ++bit) {
-        if (!((mask >> bit) & 1)) continue;
+      for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
+        if (!(place.cells & range_bit(R, i, j, k))) continue;
         const int64_t c[3] = {i, j, k};
         const int n = find_cell(0, i, j, k);
-        if (n < 0) throw std::logic_error("triangle grid: move: triangle " + std::to_string(t) + " is not indexed");
-        Node& node = nodes_[n];
         int at = -1;
-        for (int e = 0; e < node.count && at < 0; ++e)
-          if (node.entry(e).tri == t) at = e;
-        if (at < 0) throw std::logic_error("triangle grid: move: triangle " + std::to_string(t) + " is not indexed");
-        update_flat(n, c, after, geom);
+        if (n >= 0)
+          for (int e = 0; e < nodes_[n].count && at < 0; ++e)
+            if (nodes_[n].entry(e).tri == t) at = e;
+        if (at < 0)
+          throw std::logic_error("triangle grid: move: triangle " + std::to_string(t) + " is missing from a cell");
+        if (!flat_unaffected) update_flat(n, c, after, geom);
         Vec3 base;
         double size;
         frame(0, c, base, size);
-        Entry& e = node.entry(at);
+        Entry& e = nodes_[n].entry(at);
         uint16_t lo[3], hi[3];
-        quantise_box(tlo, thi, base, size, lo, hi);
+        quantise_box(place.held_lo, place.held_hi, base, size, lo, hi);
         bool changed = false;
         for (int a = 0; a < 3; ++a) changed |= lo[a] != e.lo[a] || hi[a] != e.hi[a];
-        if (!changed) continue;  // a move below the quantum (1/65535 of a cell): boxes hold it already
+        if (!changed) continue;
         for (int a = 0; a < 3; ++a) {
           e.lo[a] = lo[a];
           e.hi[a] = hi[a];
@@ -600,10 +630,11 @@ size_t TriangleGrid::entry_count() const {
 
 std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live) const {
   const double tol = 1e-9 * h_;
+  using Array3 = Eigen::Array3d;
   auto str = [](int64_t i, int64_t j, int64_t k) {
     return "(" + std::to_string(i) + ", " + std::to_string(j) + ", " + std::to_string(k) + ")";
   };
-  // Every live triangle in exactly the cells insert() chooses, with insert()'s box.
+  // Every live triangle in exactly the cells insert() chooses, with the box of its placement record.
   size_t expected = 0;
   for (size_t tt = 0; tt < live.size(); ++tt) {
     if (!live[tt]) continue;
@@ -613,6 +644,22 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
     corners_box(g, tlo, thi);
     const Range R = range0(tlo - Vec3::Constant(pad_), thi + Vec3::Constant(pad_));
     const bool single = R.count() == 1;
+    if (tt >= placement_.size()) return "triangle " + std::to_string(t) + ": no placement record";
+    const Placement& place = placement_[t];
+    const bool recorded = R.count() <= kMoveCells;
+    const Array3 loose = Array3::Constant(2.0 * kMoveMargin * h_ + tol);
+    if (recorded) {
+      for (int a = 0; a < 3; ++a)
+        if (place.lo[a] != R.lo[a] || place.hi[a] != R.hi[a])
+          return "triangle " + std::to_string(t) + ": its placement record has another cell range";
+      if (place.cells != cells_of(R, g)) return "triangle " + std::to_string(t) + ": its placement record has other cells";
+      if ((place.held_lo.array() > tlo.array()).any() || (place.held_hi.array() < thi.array()).any())
+        return "triangle " + std::to_string(t) + ": its placement record's box does not hold it";
+      if ((place.held_lo.array() < tlo.array() - loose).any() || (place.held_hi.array() > thi.array() + loose).any())
+        return "triangle " + std::to_string(t) + ": its placement record's box is far larger than it";
+    } else if (place.cells != 0) {
+      return "triangle " + std::to_string(t) + ": a placement record for more than kMoveCells cells";
+    }
     for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
       for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
         for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
@@ -620,7 +667,7 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
           Vec3 base;
           double size;
           frame(0, c, base, size);
-          if (!single && !triangle_box_overlap(g.a, g.b, g.c, base, base + Vec3::Constant(size))) continue;
+          if (!single && !cell_overlap(g, base, base + Vec3::Constant(size))) continue;
           ++expected;
           const int n = find_cell(0, i, j, k);
           const std::string where = "triangle " + std::to_string(t) + " in cell " + str(i, j, k);
@@ -631,11 +678,14 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
             if (node.entry(e).tri == t) ++found, at = e;
           if (found != 1) return where + ": listed " + std::to_string(found) + " times";
           const Entry& en = node.entry(at);
+          // What insert() or move() stores: the placement box clipped to the cell (insert()'s
+          // box for a triangle over more than kMoveCells cells).
           uint16_t lo[3], hi[3];
-          quantise_box(tlo, thi, base, size, lo, hi);
+          if (recorded) quantise_box(place.held_lo, place.held_hi, base, size, lo, hi);
+          else quantise_box(tlo, thi, base, size, lo, hi);
           Vec3 elo, ehi;
           for (int a = 0; a < 3; ++a) {
-            if (en.lo[a] != lo[a] || en.hi[a] != hi[a]) return where + ": its box is not the one insert() stores";
+            if (en.lo[a] != lo[a] || en.hi[a] != hi[a]) return where + ": its box is not the placement box";
             if (node.lo[a] > frac_down(en.lo[a] / kQuant) || node.hi[a] < frac_up(en.hi[a] / kQuant))
               return where + ": the cell's box does not hold it";
             elo[a] = base[a] + (en.lo[a] / kQuant) * size;

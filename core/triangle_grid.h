@@ -58,12 +58,18 @@ class TriangleGrid {
   // Removes t; g must be the geometry it was inserted with (geom: the others' current corners).
   void erase(int t, const TriangleCorners& g, Geometry geom);
   // Gives t, inserted with corners `before`, the corners `after` (geom: every triangle's current
-  // corners, t's being `after`). When `after` overlaps the same level-0 cells as `before` (a small
-  // move: wear steps move vertices by nanometres), t's entries get their new boxes in place and the
-  // content boxes of its cells and their ancestors grow where they no longer hold them; they are
-  // never shrunk here (a box larger than its content only lets queries visit a few more triangles,
-  // which the exact tests reject; erase() recomputes them exactly). Otherwise t is erased and
-  // re-inserted. Flat cells stay exact either way. Returns true when t was updated in place.
+  // corners, t's being `after`). Wear moves vertices by nanometres every step, so the common cases
+  // are cheap:
+  //  - `after` overlaps the same level-0 cells, its box lies inside the box t's entries already
+  //    hold, and neither corner set lies in an axis-aligned plane (so none of its cells is or
+  //    becomes flat): nothing in the index changes; t's own placement record is the only memory read;
+  //  - the same cells otherwise: t's entries get the box of `after` grown by kMoveMargin cells (so
+  //    that the next moves are of the first kind), and the content boxes of its cells, their
+  //    ancestors and the mesh grow where they no longer hold it. Boxes never shrink here (a box
+  //    larger than its content only lets queries visit a few more triangles, which the exact tests
+  //    reject; erase() recomputes them exactly);
+  //  - other cells: t is erased and inserted.
+  // Flat flags stay exact in all cases. Returns false when t was re-inserted.
   bool move(int t, const TriangleCorners& before, const TriangleCorners& after, Geometry geom);
   // Between begin_bulk() and end_bulk(), insertions skip the per-cell flat bookkeeping; end_bulk
   // does it once for every cell.
@@ -114,13 +120,17 @@ class TriangleGrid {
   // Statistics (tests, benchmarks).
   size_t cell_count(int level) const;
   size_t entry_count() const;  // triangle registrations in level-0 cells
-  size_t moves_in_place() const { return moves_in_place_; }  // move() calls that kept their cells
-  size_t moves_rebinned() const { return moves_rebinned_; }  // move() calls that erased and inserted
+  // move() calls that changed nothing in the index, that rewrote entry boxes, that re-inserted.
+  size_t moves_unchanged() const { return moves_unchanged_; }
+  size_t moves_in_place() const { return moves_in_place_; }
+  size_t moves_rebinned() const { return moves_rebinned_; }
   // Checks the whole index against the corners of the live triangles (live[t] != 0; geom: their
-  // corners): each is listed exactly in the cells insert() would choose, with the box insert() would
-  // store; content boxes hold their entries, and ancestors and the mesh box their descendants'
-  // entries (to 1e-9 cell sizes, far inside the queries' slack); every flat flag is what
-  // recompute_flat() gives. Returns "" or the first inconsistency. O(index); for tests.
+  // corners): each is listed exactly in the cells insert() would choose; its placement record names
+  // those cells and a box that holds the triangle, at most twice kMoveMargin larger; its entries
+  // store that box (clipped and quantised as insert() does); content boxes hold their entries, and
+  // ancestors and the mesh box their descendants' entries (to 1e-9 cell sizes, far inside the
+  // queries' slack); every flat flag is what recompute_flat() gives. Returns "" or the first
+  // inconsistency. O(index); for tests.
   std::string audit(Geometry geom, const std::vector<uint8_t>& live) const;
 
  private:
@@ -168,6 +178,10 @@ class TriangleGrid {
   static constexpr int64_t kOffset = int64_t(1) << (kBits - 1);
   static constexpr int64_t kDirect = 16;                // look up level-0 cells directly up to this many
   static constexpr double kQuant = 65535.0;
+  // move(): triangles over more level-0 cells than this are always re-inserted; entry boxes written
+  // in place are grown by this fraction of a cell (8 um for 8 mm cells: thousands of wear steps).
+  static constexpr int kMoveCells = 64;
+  static constexpr double kMoveMargin = 1.0 / 1024.0;
 
   static uint64_t key(int level, int64_t i, int64_t j, int64_t k) {
     return (uint64_t(level) << (3 * kBits)) | (uint64_t(i + kOffset) << (2 * kBits)) |
@@ -243,11 +257,20 @@ class TriangleGrid {
   // The flat bookkeeping of level-0 cell n after its triangle t changed to corners g (t stays in
   // the cell): O(1) when t lies in no axis-aligned plane (the cell cannot be flat), else exact.
   void update_flat(int n, const int64_t c[3], const TriangleCorners& g, Geometry geom);
+  // Where insert() or move() last registered triangle t, read by move() without touching any cell.
+  struct Placement {
+    Vec3 held_lo, held_hi;  // every entry of t holds this box clipped to its cell
+    int32_t lo[3], hi[3];   // the level-0 range of t's padded corner box
+    uint64_t cells = 0;     // the cells of that range listing t, as bits in loop order; 0: none
+  };                        // recorded (range over kMoveCells cells)
+  static uint64_t range_bit(const Range& R, int64_t i, int64_t j, int64_t k) {
+    return uint64_t(1) << (((i - R.lo[0]) * (R.hi[1] - R.lo[1] + 1) + (j - R.lo[1])) * (R.hi[2] - R.lo[2] + 1) +
+                           (k - R.lo[2]));
+  }
+  // The cells of R that insert() registers a triangle with corners g in (R.count() <= kMoveCells).
+  uint64_t cells_of(const Range& R, const TriangleCorners& g) const;
   // Throws std::length_error when t's box (lo, hi) lies outside the cell keys' range.
   void check_range(int t, const Vec3& lo, const Vec3& hi) const;
-  // Cells of R that insert() registers a triangle with corners g in, as bits in R's loop order
-  // (R.count() <= 64): all of R when it is one cell, else those g overlaps.
-  uint64_t overlap_mask(const Range& R, const TriangleCorners& g) const;
   // Grows the content boxes of level-0 cell n (coordinates c) and of its ancestors, and the mesh
   // box, to hold the entry box (lo, hi) (16-bit fractions of the cell); stops at the first
   // ancestor that holds it.
@@ -274,7 +297,8 @@ class TriangleGrid {
   size_t mask_ = 0, used_slots_ = 0;
   size_t live_nodes_ = 0;
   bool bulk_ = false;
-  size_t moves_in_place_ = 0, moves_rebinned_ = 0;
+  size_t moves_unchanged_ = 0, moves_in_place_ = 0, moves_rebinned_ = 0;
+  std::vector<Placement> placement_;  // by triangle id
   Vec3 root_lo_ = Vec3::Zero(), root_hi_ = Vec3::Zero();  // grows only: a conservative mesh box
 };
 

@@ -710,12 +710,15 @@ TEST(LocalUpdates, InPlaceMovesMatchAFreshMesh) {
   // surface wall makes them; some of tens of micrometres (tens of the entry boxes' quanta of 1/65535
   // cell: the boxes change, the cells do not); a few in the plane (the cell may stay flat:
   // recomputed exactly).
+  std::vector<int> worn(50);  // a wear scar: the same vertices again and again
+  for (int& v : worn) v = floor_vertex(rng);
+  std::uniform_int_distribution<int> scar(0, static_cast<int>(worn.size()) - 1);
   std::vector<int> moved;
-  for (int batch = 0; batch < 60; ++batch) {
+  for (int batch = 0; batch < 120; ++batch) {
     std::vector<int> ids;
     std::vector<Vec3> to;
     for (int k = 0; k < 4; ++k) {
-      const int v = floor_vertex(rng);
+      const int v = worn[scar(rng)];
       if (std::find(ids.begin(), ids.end(), v) != ids.end()) continue;
       ids.push_back(v);
       const double dz = (batch % 6 == 4 ? -3e-5 : -1e-9) * (1.5 + s(rng));
@@ -725,8 +728,12 @@ TEST(LocalUpdates, InPlaceMovesMatchAFreshMesh) {
     mesh.move_vertices(ids, to);
     moved.insert(moved.end(), ids.begin(), ids.end());
   }
-  EXPECT_GT(mesh.grid().moves_in_place(), 500u);
-  EXPECT_LT(mesh.grid().moves_rebinned(), mesh.grid().moves_in_place() / 50);
+  // Most moves change nothing in the index (after the first move of a triangle out of the plane,
+  // which writes its boxes in place); the micrometre moves rewrite boxes; almost none cross cells.
+  const TriangleGrid& grid = mesh.grid();
+  EXPECT_GT(grid.moves_unchanged(), 1000u);
+  EXPECT_GT(grid.moves_in_place(), 200u);
+  EXPECT_LT(grid.moves_rebinned(), (grid.moves_unchanged() + grid.moves_in_place()) / 50);
   EXPECT_EQ(audit(mesh), "");
   const size_t flat1 = mesh.grid().flat_cell_count();
   EXPECT_LT(flat1, flat0);  // the cells around the lowered vertices are no longer flat
