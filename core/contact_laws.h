@@ -12,8 +12,10 @@ namespace tw {
 struct ContactGeometry {
   Vec3 normal;          // unit, from partner towards particle i
   double overlap;       // m, > 0 in contact
-  Vec3 branch_i;        // m, from centre of i to the contact point
-  Vec3 branch_partner;  // m, from the partner's centre to the contact point (zero for walls)
+  // The contact point lies on the line of centres: at x_i - arm_i n and at x_partner + arm_partner n
+  // (spheres and closest-point wall contacts alike), so torques need one cross product, n x f.
+  double arm_i;         // m, from the centre of i to the contact point
+  double arm_partner;   // m, from the partner's centre to the contact point (0 for walls)
   Vec3 rel_velocity;    // m/s, velocity of i's material minus partner's material at the contact point
   Vec3 rel_omega;       // rad/s, omega_i - omega_partner
   double eff_mass;      // kg, reduced mass (m_i for a wall)

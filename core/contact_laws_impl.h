@@ -26,7 +26,7 @@ inline Vec3 coulomb_spring(Vec3& spring, const Vec3& v, double dt, double k, dou
   const double fm2 = f.squaredNorm();  // compared squared: the root only when the cap applies
   if (fm2 > limit * limit) {
     f *= limit / std::sqrt(fm2);
-    spring = -(f + c * v) / k;
+    spring = -(1.0 / k) * (f + c * v);
   }
   return f;
 }
@@ -69,7 +69,7 @@ inline NormalCoefficients normal_force(const ContactParams& p, const ContactCons
 
 }  // namespace detail
 
-inline ContactResult evaluate_contact(const ContactParams& p, const ContactConstants& kc, const ContactGeometry& g,
+[[gnu::always_inline]] inline ContactResult evaluate_contact(const ContactParams& p, const ContactConstants& kc, const ContactGeometry& g,
                                double dt, ContactHistory& h) {
   const Vec3& n = g.normal;
   const double vn = g.rel_velocity.dot(n);   // < 0 when approaching
@@ -95,8 +95,10 @@ inline ContactResult evaluate_contact(const ContactParams& p, const ContactConst
     detail::rotate_into_plane(h.sliding, n);
     const Vec3 ft = detail::coulomb_spring(h.sliding, vt, dt, kt, ct, p.sliding_friction * r.normal_force);
     f += ft;
-    r.torque_i += g.branch_i.cross(ft);
-    r.torque_partner += g.branch_partner.cross(-ft);
+    // branch_i x ft with branch_i = -arm_i n; branch_partner x (-ft) with branch_partner = arm_partner n.
+    const Vec3 nf = n.cross(ft);
+    r.torque_i -= g.arm_i * nf;
+    r.torque_partner -= g.arm_partner * nf;
     r.elastic_energy += 0.5 * kt * h.sliding.squaredNorm();
   }
   if (p.has_rolling()) {

@@ -186,6 +186,8 @@ void Simulation::compute_forces() {
   auto& NL = neighbors_;
   const bool periodic = periodic_.any();
   const Vec3 gravity = params_.gravity;
+  // The reduced radius (a division) enters only Hertz-Mindlin and the rolling and torsion laws.
+  const bool needs_eff_radius = cp.normal_model == NormalModel::HertzMindlin || cp.has_rolling() || cp.has_torsion();
 
   // 1. Particle pairs: each pair is evaluated once, by the thread that owns its first particle i,
   // which sums its own share (gravity first, then its pairs in list order) and leaves the reaction
@@ -209,14 +211,15 @@ void Simulation::compute_forces() {
       }
       const double dist = std::sqrt(dist2);
       ContactGeometry g;
-      g.normal = d / dist;
+      g.normal = (1.0 / dist) * d;
       g.overlap = rs - dist;
-      g.branch_i = -(ri - 0.5 * g.overlap) * g.normal;
-      g.branch_partner = (P.radius[j] - 0.5 * g.overlap) * g.normal;
-      g.rel_velocity = P.velocity[i] + P.omega[i].cross(g.branch_i) - P.velocity[j] - P.omega[j].cross(g.branch_partner);
+      g.arm_i = ri - 0.5 * g.overlap;
+      g.arm_partner = P.radius[j] - 0.5 * g.overlap;
+      // v_i + w_i x (-arm_i n) - v_j - w_j x (arm_j n)
+      g.rel_velocity = P.velocity[i] - P.velocity[j] - (g.arm_i * P.omega[i] + g.arm_partner * P.omega[j]).cross(g.normal);
       g.rel_omega = P.omega[i] - P.omega[j];
       g.eff_mass = P.mass[i] * P.mass[j] / (P.mass[i] + P.mass[j]);
-      g.eff_radius = ri * P.radius[j] / rs;
+      g.eff_radius = needs_eff_radius ? ri * P.radius[j] / rs : 0.0;
       const ContactResult r = evaluate_contact(cp, kc, g, dt, NL.history[k]);
       NL.touching[k] = 1;
       fi += r.force_i;
@@ -288,10 +291,10 @@ void Simulation::compute_forces() {
             if (match >= 0) { h = hist[match].history; hist[match].wall = -1; }
             ContactGeometry g;
             g.normal = c.normal;
-            g.branch_i = c.point - xi;
-            g.branch_partner = Vec3::Zero();
+            g.arm_i = P.radius[i] - c.overlap;  // |c.point - xi|: the closest point lies along -n
+            g.arm_partner = 0.0;
             const Vec3 vw = pose.velocity_at(c.point);
-            g.rel_velocity = P.velocity[i] + P.omega[i].cross(g.branch_i) - vw;
+            g.rel_velocity = P.velocity[i] - g.arm_i * P.omega[i].cross(c.normal) - vw;
             if (match < 0) {
               // A real approach reaches at most |v_n| dt of overlap in one step; anything deeper is a
               // face that appeared inside the sphere (wear exposed it) and must not push.

@@ -125,7 +125,7 @@ TEST(HertzLaw, ForceIsHertzian) {
   p.youngs_modulus_pa = 1e8;
   p.poisson_ratio = 0.25;
   p.restitution = 1.0;
-  ContactGeometry g{Vec3::UnitZ(), 1e-4, Vec3(0, 0, -0.01), Vec3(0, 0, 0.01), Vec3::Zero(), Vec3::Zero(), 0.01, 0.005};
+  ContactGeometry g{Vec3::UnitZ(), 1e-4, 0.01, 0.01, Vec3::Zero(), Vec3::Zero(), 0.01, 0.005};
   ContactHistory h;
   const auto r = evaluate_contact(p, g, 1e-6, h);
   const double e_star = 1e8 / (2 * (1 - 0.0625));
@@ -137,7 +137,7 @@ TEST(Friction, TangentialForceCappedAtCoulomb) {
   p.collision_time_s = 1e-3;
   p.restitution = 0.5;
   p.sliding_friction = 0.3;
-  ContactGeometry g{Vec3::UnitZ(), 1e-5, Vec3(0, 0, -0.01), Vec3::Zero(), Vec3(1, 0, 0), Vec3::Zero(), 0.01, 0.01};
+  ContactGeometry g{Vec3::UnitZ(), 1e-5, 0.01, 0.0, Vec3(1, 0, 0), Vec3::Zero(), 0.01, 0.01};
   ContactHistory h;
   ContactResult r{};
   for (int s = 0; s < 1000; ++s) r = evaluate_contact(p, g, 1e-5, h);

@@ -168,10 +168,10 @@ TEST(MeshWallDynamics, MovingMeshEqualsStaticMeshInTheMovingFrame) {
         ContactGeometry g;
         g.normal = c.normal;
         g.overlap = c.overlap;
-        g.branch_i = c.point - xi;
-        g.branch_partner = Vec3::Zero();
+        g.arm_i = r - c.overlap;
+        g.arm_partner = 0.0;
         const Vec3 vw = pose ? pose->velocity_at(c.point) : Vec3::Zero();
-        g.rel_velocity = vi + wi.cross(g.branch_i) - vw;
+        g.rel_velocity = vi - g.arm_i * wi.cross(c.normal) - vw;
         g.rel_omega = wi - (pose ? pose->angular_velocity : Vec3::Zero());
         g.eff_mass = mass;
         g.eff_radius = r;
