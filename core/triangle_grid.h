@@ -71,6 +71,13 @@ class TriangleGrid {
   //  - other cells: t is erased and inserted.
   // Flat flags stay exact in all cases. Returns false when t was re-inserted.
   bool move(int t, const TriangleCorners& before, const TriangleCorners& after, Geometry geom);
+  // Starts loading what move(t, ...) reads first (callers moving many triangles prefetch ahead).
+  void prefetch_placement(int t) const {
+    if (static_cast<size_t>(t) < placement_.size()) {
+      __builtin_prefetch(&placement_[t]);
+      __builtin_prefetch(reinterpret_cast<const char*>(&placement_[t]) + sizeof(Placement) - 1);
+    }
+  }
   // Between begin_bulk() and end_bulk(), insertions skip the per-cell flat bookkeeping; end_bulk
   // does it once for every cell.
   void begin_bulk() { bulk_ = true; }

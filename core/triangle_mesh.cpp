@@ -275,18 +275,39 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
   for (size_t i = 0; i < ids.size(); ++i)
     largest_move = std::max(largest_move, (positions[i] - vertices_[ids[i]]).norm());
   vertex_travel_m_ += largest_move;
-  std::vector<int> touched;
-  for (int v : ids) touched.insert(touched.end(), incident_[v].begin(), incident_[v].end());
-  std::sort(touched.begin(), touched.end());
-  touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
+  // The triangles around the moved vertices, each once: a mark per slot rather than a sort (the
+  // order in which they are re-indexed changes nothing that queries return). The buffers are kept
+  // between calls: wear moves a few vertices every step.
+  std::vector<int>& touched = move_touched_;
+  touched.clear();
+  if (move_mark_.size() < rec_.size()) move_mark_.resize(rec_.size(), 0);
+  for (int v : ids)
+    for (int t : incident_[v])
+      if (!move_mark_[t]) {
+        move_mark_[t] = 1;
+        touched.push_back(t);
+      }
+  for (int t : touched) move_mark_[t] = 0;
   // Move every vertex and every record first, so that the index's flat-cell bookkeeping sees the
   // final corners of all triangles; then each triangle goes from its old corners to its new ones
-  // (in place in its cells when it stays in them: the common case of small moves).
-  std::vector<TriangleCorners> before(touched.size());
-  for (size_t k = 0; k < touched.size(); ++k) before[k] = rec_[touched[k]].g;
+  // (usually without touching the index: see TriangleGrid::move). The records and the index's
+  // placement records of a few triangles ahead are prefetched: they are rarely in cache.
+  const size_t n = touched.size();
+  constexpr size_t ahead = 8;
+  std::vector<TriangleCorners>& before = move_before_;
+  before.resize(n);
+  for (size_t k = 0; k < std::min(n, ahead); ++k) __builtin_prefetch(&rec_[touched[k]]);
+  for (size_t k = 0; k < n; ++k) {
+    if (k + ahead < n) __builtin_prefetch(&rec_[touched[k + ahead]]);
+    before[k] = rec_[touched[k]].g;
+  }
   for (size_t i = 0; i < ids.size(); ++i) vertices_[ids[i]] = positions[i];
   for (int t : touched) update_geometry(t);
-  for (size_t k = 0; k < touched.size(); ++k) grid_.move(touched[k], before[k], rec_[touched[k]].g, geometry());
+  for (size_t k = 0; k < std::min(n, ahead); ++k) grid_.prefetch_placement(touched[k]);
+  for (size_t k = 0; k < n; ++k) {
+    if (k + ahead < n) grid_.prefetch_placement(touched[k + ahead]);
+    grid_.move(touched[k], before[k], rec_[touched[k]].g, geometry());
+  }
 }
 
 double TriangleMesh::extent_about(const Vec3& c) const {

@@ -132,6 +132,10 @@ class TriangleMesh {
   std::vector<int> free_slots_;               // dead triangle ids, reused last-in first-out
   std::vector<Record, HugePageAllocator<Record>> rec_;  // per slot
   std::vector<std::vector<int>> incident_;    // per vertex: live triangles using it (for updates)
+  // move_vertices' buffers, kept between calls (no meaning between them).
+  std::vector<uint8_t> move_mark_;            // per slot, all zero between calls
+  std::vector<int> move_touched_;
+  std::vector<TriangleCorners> move_before_;
   TriangleGrid grid_;
   double patch_angle_ = TriangleMeshOptions().patch_angle_rad;
   double patch_cos_ = 0.0;

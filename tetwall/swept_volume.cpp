@@ -35,24 +35,23 @@ void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>
   out.erase(std::unique(out.begin(), out.end()), out.end());
 }
 
-double tet_volume_signed(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
-  return (b - a).cross(c - a).dot(d - a) / 6.0;
-}
-
-double tet_volume_abs(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
-  return std::abs((b - a).cross(c - a).dot(d - a)) / 6.0;
-}
-
 double SweptCubic::magnitude(double s) const {
   return std::abs(c1 * s) + std::abs(c2 * s * s) + std::abs(c3 * s * s * s);
 }
 
 namespace {
 
-// Local corner indices of a triangle in the order its vertices move (ascending global id).
+// Local corner indices of a triangle in the order its vertices move (ascending global id; a
+// triangle's three ids differ). Three compare-exchanges: this runs for every triangle of every
+// evaluation.
 void move_order(const int id[3], int order[3]) {
   order[0] = 0, order[1] = 1, order[2] = 2;
-  std::sort(order, order + 3, [&](int a, int b) { return id[a] < id[b]; });
+  auto exchange = [&](int p, int q) {
+    if (id[order[q]] < id[order[p]]) std::swap(order[p], order[q]);
+  };
+  exchange(0, 1);
+  exchange(1, 2);
+  exchange(0, 1);
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 //
 // Sign: a swept volume is positive when the surface moves against its outward normal, i.e. into the
 // wall, the direction in which wear removes material.
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -41,10 +42,15 @@ void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>
                         std::vector<int>& out);
 
 // Signed tetrahedron volume det(b - a, c - a, d - a) / 6: positive when d lies on the side that
-// (b - a) x (c - a) points to.
-double tet_volume_signed(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d);
+// (b - a) x (c - a) points to. Inline: the thesis measure calls it for every tetrahedron of every
+// evaluation (the build never contracts into FMA, so inlining changes no bit).
+inline double tet_volume_signed(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  return (b - a).cross(c - a).dot(d - a) / 6.0;
+}
 // The thesis's getVolumeTetrahedron: |((b - a) x (c - a)) . (d - a)| / 6 (thesis section 5.2.2).
-double tet_volume_abs(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d);
+inline double tet_volume_abs(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  return std::abs((b - a).cross(c - a).dot(d - a)) / 6.0;
+}
 
 // Swept volume of a displacement field scaled by s is a cubic in s when volumes are signed:
 // V(s) = c1 s + c2 s^2 + c3 s^3 (each tetrahedron is s d . N(s) / 6 with the triangle normal N
