@@ -32,6 +32,16 @@ struct ContactHistory {
   double overlap_offset = 0.0;   // m
 };
 
+// Where one contact's springs live: pointers into the caller's storage (a ContactHistory, or the
+// neighbour list's per-pair columns). A law touches only the springs it has, so the pointers of
+// laws that are off may be null: a scene without rolling or torsion stores and streams neither.
+struct SpringRef {
+  Vec3* sliding = nullptr;
+  Vec3* rolling = nullptr;
+  double* torsion = nullptr;
+};
+inline SpringRef springs_of(ContactHistory& h) { return {&h.sliding, &h.rolling, &h.torsion}; }
+
 struct ContactResult {
   Vec3 force_i;          // N, on particle i (minus this on the partner)
   Vec3 torque_i;         // N m, on i about its centre
@@ -58,10 +68,14 @@ struct ContactConstants {
 };
 ContactConstants contact_constants(const ContactParams& p);
 
-// Evaluates normal, sliding, rolling and torsion forces for one contact and updates its history.
+// Evaluates normal, sliding, rolling and torsion forces for one contact and updates its springs.
 // (Defined inline in contact_laws_impl.h.)
 inline ContactResult evaluate_contact(const ContactParams& p, const ContactConstants& k, const ContactGeometry& g,
-                                      double dt, ContactHistory& h);
+                                      double dt, SpringRef s);
+inline ContactResult evaluate_contact(const ContactParams& p, const ContactConstants& k, const ContactGeometry& g,
+                                      double dt, ContactHistory& h) {
+  return evaluate_contact(p, k, g, dt, springs_of(h));
+}
 // Convenience form that derives the constants first (tests, one-off evaluations).
 inline ContactResult evaluate_contact(const ContactParams& p, const ContactGeometry& g, double dt,
                                       ContactHistory& h) {

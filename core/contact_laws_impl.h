@@ -69,8 +69,8 @@ inline NormalCoefficients normal_force(const ContactParams& p, const ContactCons
 
 }  // namespace detail
 
-[[gnu::always_inline]] inline ContactResult evaluate_contact(const ContactParams& p, const ContactConstants& kc, const ContactGeometry& g,
-                               double dt, ContactHistory& h) {
+[[gnu::always_inline]] inline ContactResult evaluate_contact(const ContactParams& p, const ContactConstants& kc,
+                                                           const ContactGeometry& g, double dt, SpringRef s) {
   const Vec3& n = g.normal;
   const double vn = g.rel_velocity.dot(n);   // < 0 when approaching
   const Vec3 vt = g.rel_velocity - vn * n;
@@ -92,22 +92,24 @@ inline NormalCoefficients normal_force(const ContactParams& p, const ContactCons
     // Linear: stiffness and damping are fractions of the normal ones; Hertz-Mindlin: Mindlin's St.
     const double kt = linear ? p.tangential_stiffness_ratio * nc.k_tangent : nc.k_tangent;
     const double ct = linear ? p.tangential_damping_ratio * nc.c_scale : nc.c_scale;
-    detail::rotate_into_plane(h.sliding, n);
-    const Vec3 ft = detail::coulomb_spring(h.sliding, vt, dt, kt, ct, p.sliding_friction * r.normal_force);
+    Vec3& sliding = *s.sliding;
+    detail::rotate_into_plane(sliding, n);
+    const Vec3 ft = detail::coulomb_spring(sliding, vt, dt, kt, ct, p.sliding_friction * r.normal_force);
     f += ft;
     // branch_i x ft with branch_i = -arm_i n; branch_partner x (-ft) with branch_partner = arm_partner n.
     const Vec3 nf = n.cross(ft);
     r.torque_i -= g.arm_i * nf;
     r.torque_partner -= g.arm_partner * nf;
-    r.elastic_energy += 0.5 * kt * h.sliding.squaredNorm();
+    r.elastic_energy += 0.5 * kt * sliding.squaredNorm();
   }
   if (p.has_rolling()) {
     // Rolling velocity v_r = -a' (w_i - w_j) x n and torque -a' n x f_r (Luding 2008, eqs. 15-17).
     const double kr = p.rolling_stiffness_ratio * nc.k_tangent;
     const double cr = p.rolling_damping_ratio * nc.c_scale;
     const Vec3 vr = -g.eff_radius * g.rel_omega.cross(n);
-    detail::rotate_into_plane(h.rolling, n);
-    const Vec3 fr = detail::coulomb_spring(h.rolling, vr, dt, kr, cr, p.rolling_friction * r.normal_force);
+    Vec3& rolling = *s.rolling;
+    detail::rotate_into_plane(rolling, n);
+    const Vec3 fr = detail::coulomb_spring(rolling, vr, dt, kr, cr, p.rolling_friction * r.normal_force);
     const Vec3 q = -g.eff_radius * n.cross(fr);
     r.torque_i += q;
     r.torque_partner -= q;
@@ -117,12 +119,13 @@ inline NormalCoefficients normal_force(const ContactParams& p, const ContactCons
     const double ko = p.torsion_stiffness_ratio * nc.k_tangent;
     const double co = p.torsion_damping_ratio * nc.c_scale;
     const double vo = g.eff_radius * g.rel_omega.dot(n);
-    h.torsion += vo * dt;
-    double fo = -ko * h.torsion - co * vo;
+    double& torsion = *s.torsion;
+    torsion += vo * dt;
+    double fo = -ko * torsion - co * vo;
     const double limit = p.torsion_friction * r.normal_force;
     if (std::abs(fo) > limit) {
       fo = std::copysign(limit, fo);
-      h.torsion = -(fo + co * vo) / ko;
+      torsion = -(fo + co * vo) / ko;
     }
     const Vec3 q = g.eff_radius * fo * n;
     r.torque_i += q;

@@ -6,6 +6,19 @@
 
 namespace tw {
 
+void NeighborList::set_springs(bool sliding_law, bool rolling_law, bool torsion_law) {
+  has_sliding_ = sliding_law;
+  has_rolling_ = rolling_law;
+  has_torsion_ = torsion_law;
+  size_springs(partner.size());
+}
+
+void NeighborList::size_springs(size_t n) {
+  sliding.assign(has_sliding_ ? n : 0, Vec3::Zero());
+  rolling.assign(has_rolling_ ? n : 0, Vec3::Zero());
+  torsion.assign(has_torsion_ ? n : 0, 0.0);
+}
+
 bool NeighborList::needs_rebuild(const Particles& p, const PeriodicAxes& periodic) const {
   if (!valid_ || p.size() != ref_position_.size()) return true;
   const double limit2 = 0.25 * skin * skin;
@@ -153,8 +166,10 @@ void NeighborList::build(const Particles& p, const PeriodicAxes& periodic) {
   std::vector<uint32_t> new_start(n + 1, 0);
   for (size_t i = 0; i < n; ++i) new_start[i + 1] = new_start[i] + count_[i];
   std::vector<uint32_t> new_partner(new_start[n]);
-  std::vector<ContactHistory> new_history(new_start[n]);
   std::vector<uint8_t> new_touching(new_start[n], 0);
+  std::vector<Vec3> new_sliding(has_sliding_ ? new_start[n] : 0, Vec3::Zero());
+  std::vector<Vec3> new_rolling(has_rolling_ ? new_start[n] : 0, Vec3::Zero());
+  std::vector<double> new_torsion(has_torsion_ ? new_start[n] : 0, 0.0);
   const bool carry = start.size() == n + 1;  // old list refers to the same particles
 #pragma omp parallel for schedule(dynamic, 256)
   for (size_t i = 0; i < n; ++i) {
@@ -167,15 +182,19 @@ void NeighborList::build(const Particles& p, const PeriodicAxes& periodic) {
     for (uint32_t q = new_start[i]; q < new_start[i + 1]; ++q) {
       while (o < start[i + 1] && partner[o] < new_partner[q]) ++o;
       if (o < start[i + 1] && partner[o] == new_partner[q]) {
-        new_history[q] = history[o];
         new_touching[q] = touching[o];
+        if (has_sliding_) new_sliding[q] = sliding[o];
+        if (has_rolling_) new_rolling[q] = rolling[o];
+        if (has_torsion_) new_torsion[q] = torsion[o];
       }
     }
   }
   start.swap(new_start);
   partner.swap(new_partner);
-  history.swap(new_history);
   touching.swap(new_touching);
+  sliding.swap(new_sliding);
+  rolling.swap(new_rolling);
+  torsion.swap(new_torsion);
 
   // Reverse index (pairs where each particle is the partner), in increasing pair order.
   rstart.assign(n + 1, 0);
@@ -197,10 +216,10 @@ void NeighborList::remap(const std::vector<int64_t>& new_index) {
   size_t n_new = 0;
   for (auto v : new_index) n_new += v >= 0;
   std::vector<uint32_t> ns(n_new + 1, 0), np;
-  std::vector<ContactHistory> nh;
   std::vector<uint8_t> nt;
+  std::vector<Vec3> nsl, nro;
+  std::vector<double> nto;
   np.reserve(partner.size());
-  nh.reserve(partner.size());
   nt.reserve(partner.size());
   for (size_t i = 0; i < n_old; ++i) {
     if (new_index[i] < 0) continue;
@@ -208,42 +227,55 @@ void NeighborList::remap(const std::vector<int64_t>& new_index) {
       const int64_t j = new_index[partner[k]];
       if (j < 0) continue;
       np.push_back(static_cast<uint32_t>(j));
-      nh.push_back(history[k]);
       nt.push_back(touching[k]);
+      if (has_sliding_) nsl.push_back(sliding[k]);
+      if (has_rolling_) nro.push_back(rolling[k]);
+      if (has_torsion_) nto.push_back(torsion[k]);
     }
     ns[new_index[i] + 1] = static_cast<uint32_t>(np.size());
   }
   for (size_t i = 0; i < n_new; ++i) ns[i + 1] = std::max(ns[i + 1], ns[i]);
   start.swap(ns);
   partner.swap(np);
-  history.swap(nh);
   touching.swap(nt);
+  sliding.swap(nsl);
+  rolling.swap(nro);
+  torsion.swap(nto);
   valid_ = false;  // rebuild (with these histories carried) before the next force evaluation
 }
 
 void NeighborList::save_state(StateWriter& w) const {
-  w.tag("neighbors");
+  w.tag("neighbors-v2");
   w.put(skin);
   w.put(builds);
   w.put(valid_);
   w.put_vector(start);
   w.put_vector(partner);
-  w.put_vector(history);
   w.put_vector(touching);
+  w.put_vector(sliding);
+  w.put_vector(rolling);
+  w.put_vector(torsion);
   w.put_vector(rstart);
   w.put_vector(rpair);
   w.put_vector(ref_position_);
 }
 
 void NeighborList::load_state(StateReader& r) {
-  r.expect_tag("neighbors");
+  r.expect_tag("neighbors-v2");
   skin = r.get<double>();
   builds = r.get<int64_t>();
   valid_ = r.get<bool>();
   r.get_vector(start);
   r.get_vector(partner);
-  r.get_vector(history);
   r.get_vector(touching);
+  r.get_vector(sliding);
+  r.get_vector(rolling);
+  r.get_vector(torsion);
+  const size_t np = partner.size();
+  if (touching.size() != np || sliding.size() != (has_sliding_ ? np : 0) || rolling.size() != (has_rolling_ ? np : 0) ||
+      torsion.size() != (has_torsion_ ? np : 0))
+    throw std::runtime_error("checkpoint does not match the scene: its contact springs (sliding, rolling, torsion) "
+                             "are not those of the scene's contact law");
   r.get_vector(rstart);
   r.get_vector(rpair);
   r.get_vector(ref_position_);

@@ -1,6 +1,6 @@
 #pragma once
 // Verlet neighbour list built by linked cells (cost linear in the particle count). A half list:
-// each pair (i, j), i < j, appears once under i, with its contact history. The list is rebuilt when
+// each pair (i, j), i < j, appears once under i, with its contact springs. The list is rebuilt when
 // any particle has moved more than half the skin since the last build; histories of pairs that
 // persist are carried over. Forces are gathered per particle in a fixed order, so results do not
 // depend on the thread count.
@@ -18,14 +18,20 @@ class NeighborList {
   // CSR half list: pairs of i are [start[i], start[i+1]).
   std::vector<uint32_t> start;
   std::vector<uint32_t> partner;          // j of each pair
-  std::vector<ContactHistory> history;    // per pair
   std::vector<uint8_t> touching;          // per pair: in contact at the last force evaluation
+  // Per-pair springs, one column per kind the contact law has (set_springs); the others stay empty,
+  // so a law that is off costs no memory traffic.
+  std::vector<Vec3> sliding, rolling;
+  std::vector<double> torsion;
   // Reverse index: pairs in which particle j is the partner, [rstart[j], rstart[j+1]).
   std::vector<uint32_t> rstart;
   std::vector<uint32_t> rpair;
 
   double skin = 0.0;
   int64_t builds = 0;
+
+  // Which spring columns exist (before the first build).
+  void set_springs(bool sliding_law, bool rolling_law, bool torsion_law);
 
   // True when a rebuild is needed (moved more than skin/2, particle count changed, or forced).
   bool needs_rebuild(const Particles& p, const PeriodicAxes& periodic) const;
@@ -40,6 +46,9 @@ class NeighborList {
  private:
   std::vector<Vec3> ref_position_;   // positions at the last build
   bool valid_ = false;
+  bool has_sliding_ = true, has_rolling_ = true, has_torsion_ = true;
+  // Resizes the present spring columns to n pairs (new entries zero).
+  void size_springs(size_t n);
   // Scratch reused between builds (not state).
   std::vector<uint32_t> cell_start_, cell_items_, count_;
 };

@@ -16,6 +16,8 @@ Simulation::Simulation(SimulationParams params) : params_(std::move(params)) {
     throw std::invalid_argument("simulation.dt_s: expected >= 0 (0 = collision time / 50)");
   if (params_.threads < 1) throw std::invalid_argument("simulation.threads: expected >= 1");
   dt_ = params_.dt_s;
+  const ContactParams& cp = params_.contact;
+  neighbors_.set_springs(cp.has_tangential(), cp.has_rolling(), cp.has_torsion());
   if (dt_ == 0.0 && params_.contact.normal_model == NormalModel::LinearSpringDashpot &&
       params_.contact.linear_scaling == LinearScaling::PerContact)
     dt_ = params_.contact.collision_time_s / 50.0;  // DESIGN section 4: default tc / 50
@@ -169,44 +171,64 @@ void Simulation::delete_particles() {
   deleted_ += count;
 }
 
-void Simulation::compute_forces() {
-  ensure_skin();
-  if (neighbors_.needs_rebuild(particles_, periodic_)) neighbors_.build(particles_, periodic_);
-  const bool cull = params_.wall_candidates && !walls_.empty();
-  if (cull && wall_candidates_.stale(particles_, periodic_, walls_, neighbors_.skin))
-    wall_candidates_.build(particles_, walls_, neighbors_.skin);
+// Each pair is evaluated once, by the thread that owns its first particle i, which sums its own
+// share (gravity first, then its pairs in list order) and leaves the reaction for j. Every sum has a
+// fixed order, so results do not depend on the thread count. Everything the loop reads is taken
+// into local restrict pointers and copies: a store through one vector could otherwise alias
+// another's data pointer or the parameters, and the compiler would reload them after every store.
+double Simulation::pair_forces() {
   const size_t n = particles_.size();
   const size_t npairs = neighbors_.partner.size();
   pair_force_.resize(npairs);
   pair_torque_j_.resize(npairs);
-  const ContactParams& cp = params_.contact;
+  const ContactParams cp = params_.contact;
   const ContactConstants kc = contact_constants(cp);
   const double dt = dt_;
-  auto& P = particles_;
-  auto& NL = neighbors_;
-  const bool periodic = periodic_.any();
   const Vec3 gravity = params_.gravity;
+  const PeriodicAxes per = periodic_;
+  const bool periodic = per.any();
   // The reduced radius (a division) enters only Hertz-Mindlin and the rolling and torsion laws.
   const bool needs_eff_radius = cp.normal_model == NormalModel::HertzMindlin || cp.has_rolling() || cp.has_torsion();
 
-  // 1. Particle pairs: each pair is evaluated once, by the thread that owns its first particle i,
-  // which sums its own share (gravity first, then its pairs in list order) and leaves the reaction
-  // for j. Every sum has a fixed order, so results do not depend on the thread count.
+  Particles& P = particles_;
+  const Vec3* __restrict pos = P.position.data();
+  const Vec3* __restrict vel = P.velocity.data();
+  const Vec3* __restrict omega = P.omega.data();
+  const double* __restrict radius = P.radius.data();
+  const double* __restrict mass = P.mass.data();
+  Vec3* __restrict force = P.force.data();
+  Vec3* __restrict torque = P.torque.data();
+  NeighborList& NL = neighbors_;
+  const uint32_t* __restrict start = NL.start.data();
+  const uint32_t* __restrict partner = NL.partner.data();
+  uint8_t* __restrict touching = NL.touching.data();
+  Vec3* __restrict sliding = NL.sliding.empty() ? nullptr : NL.sliding.data();
+  Vec3* __restrict rolling = NL.rolling.empty() ? nullptr : NL.rolling.data();
+  double* __restrict torsion = NL.torsion.empty() ? nullptr : NL.torsion.data();
+  Vec3* __restrict reaction = pair_force_.data();
+  Vec3* __restrict reaction_torque = pair_torque_j_.data();
+
   size_t contacts = 0;
   double elastic = 0.0;
 #pragma omp parallel for schedule(static) reduction(+ : contacts) reduction(+ : elastic)
   for (size_t i = 0; i < n; ++i) {
-    const Vec3 xi = P.position[i];
-    const double ri = P.radius[i];
-    Vec3 fi = P.mass[i] * gravity;
+    const Vec3 xi = pos[i];
+    const double ri = radius[i];
+    Vec3 fi = mass[i] * gravity;
     Vec3 ti = Vec3::Zero();
-    for (uint32_t k = NL.start[i]; k < NL.start[i + 1]; ++k) {
-      const uint32_t j = NL.partner[k];
-      const Vec3 d = periodic ? periodic_.wrap_delta(xi - P.position[j]) : Vec3(xi - P.position[j]);
-      const double rs = ri + P.radius[j];
+    const uint32_t end = start[i + 1];
+    for (uint32_t k = start[i]; k < end; ++k) {
+      const uint32_t j = partner[k];
+      const Vec3 d = periodic ? per.wrap_delta(xi - pos[j]) : Vec3(xi - pos[j]);
+      const double rs = ri + radius[j];
       const double dist2 = d.squaredNorm();
       if (dist2 >= rs * rs) {
-        if (NL.touching[k]) { NL.touching[k] = 0; NL.history[k] = ContactHistory{}; }
+        if (touching[k]) {  // the pair separated: its springs relax
+          touching[k] = 0;
+          if (sliding) sliding[k] = Vec3::Zero();
+          if (rolling) rolling[k] = Vec3::Zero();
+          if (torsion) torsion[k] = 0.0;
+        }
         continue;
       }
       const double dist = std::sqrt(dist2);
@@ -214,136 +236,184 @@ void Simulation::compute_forces() {
       g.normal = (1.0 / dist) * d;
       g.overlap = rs - dist;
       g.arm_i = ri - 0.5 * g.overlap;
-      g.arm_partner = P.radius[j] - 0.5 * g.overlap;
+      g.arm_partner = radius[j] - 0.5 * g.overlap;
       // v_i + w_i x (-arm_i n) - v_j - w_j x (arm_j n)
-      g.rel_velocity = P.velocity[i] - P.velocity[j] - (g.arm_i * P.omega[i] + g.arm_partner * P.omega[j]).cross(g.normal);
-      g.rel_omega = P.omega[i] - P.omega[j];
-      g.eff_mass = P.mass[i] * P.mass[j] / (P.mass[i] + P.mass[j]);
-      g.eff_radius = needs_eff_radius ? ri * P.radius[j] / rs : 0.0;
-      const ContactResult r = evaluate_contact(cp, kc, g, dt, NL.history[k]);
-      NL.touching[k] = 1;
+      g.rel_velocity = vel[i] - vel[j] - (g.arm_i * omega[i] + g.arm_partner * omega[j]).cross(g.normal);
+      g.rel_omega = omega[i] - omega[j];
+      g.eff_mass = mass[i] * mass[j] / (mass[i] + mass[j]);
+      g.eff_radius = needs_eff_radius ? ri * radius[j] / rs : 0.0;
+      const SpringRef springs{sliding ? sliding + k : nullptr, rolling ? rolling + k : nullptr,
+                              torsion ? torsion + k : nullptr};
+      const ContactResult r = evaluate_contact(cp, kc, g, dt, springs);
+      touching[k] = 1;
       fi += r.force_i;
       ti += r.torque_i;
-      pair_force_[k] = r.force_i;
-      pair_torque_j_[k] = r.torque_partner;
+      reaction[k] = r.force_i;
+      reaction_torque[k] = r.torque_partner;
       ++contacts;
       elastic += r.elastic_energy;
     }
-    P.force[i] = fi;
-    P.torque[i] = ti;
+    force[i] = fi;
+    torque[i] = ti;
   }
   pp_contacts_ = contacts;
+  return elastic;
+}
 
-  // 2. Per particle, in a fixed order: the reactions of pairs where it is the partner, then walls.
-  // Contact records are made only for walls that use them (wear, or per-triangle statistics):
-  // a scene that asks for neither pays nothing.
-  std::vector<uint8_t> record(walls_.size());
-  for (size_t w = 0; w < walls_.size(); ++w)
-    record[w] = (wear_law_ && walls_[w]->wearable()) || walls_[w]->wants_contact_records();
-  const int nthreads = params_.threads;
-  // Per-thread buffers live across steps so their capacity is reused (no allocation per step).
-  auto& records = thread_records_;
-  auto& wall_force = thread_wall_force_;
-  records.resize(nthreads);
-  wall_force.resize(nthreads);
-  for (int k = 0; k < nthreads; ++k) {
-    records[k].clear();
-    wall_force[k].assign(walls_.size(), Vec3::Zero());
-  }
-  size_t wall_contacts = 0;
+// The contacts of particle i with the walls that may reach it: forces and torques into f and t,
+// the wall's reaction into s.wall_force, contact records where the wall uses them.
+void Simulation::wall_contacts_of(size_t i, uint64_t candidates, const ContactParams& cp, const ContactConstants& kc,
+                                  Vec3& f, Vec3& t, WallScratch& s) {
+  const Particles& P = particles_;
+  const double dt = dt_;
   const size_t nwalls = walls_.size();
   const size_t tracked = std::min(nwalls, WallCandidates::kTracked);
-#pragma omp parallel num_threads(nthreads) reduction(+ : wall_contacts) reduction(+ : elastic)
-  {
-    std::vector<WallTouch> touches;
-    std::vector<WallContactState> next;
-    auto& rec = records[omp_get_thread_num()];
-    auto& wf = wall_force[omp_get_thread_num()];
-#pragma omp for schedule(static)
-    for (size_t i = 0; i < n; ++i) {
-      Vec3 f = P.force[i];
-      Vec3 t = P.torque[i];
-      for (uint32_t q = NL.rstart[i]; q < NL.rstart[i + 1]; ++q) {
-        const uint32_t k = NL.rpair[q];
-        if (NL.touching[k]) { f -= pair_force_[k]; t += pair_torque_j_[k]; }
-      }
-      const uint64_t candidates = cull ? wall_candidates_.mask(i) : (nwalls ? ~uint64_t(0) : 0);
-      if (candidates != 0 || nwalls > tracked || !wall_history_[i].empty()) {
-        auto& hist = wall_history_[i];
-        next.clear();
-        const Vec3 xi = P.position[i];
-        for (size_t w = 0; w < nwalls; ++w) {
-          if (w < tracked && !((candidates >> w) & 1)) continue;  // cannot reach i before the next rebuild
-          touches.clear();
-          walls_[w]->touches(xi, P.radius[i], touches);
-          const Pose& pose = walls_[w]->pose();
-          for (const WallTouch& c : touches) {
-            // Follow a patch's history across triangles: the previous contact on this wall whose
-            // normal is closest (within 60 degrees) is the same contact.
-            ContactHistory h;
-            double best = 0.5;
-            int match = -1;
-            for (size_t m = 0; m < hist.size(); ++m)
-              if (hist[m].wall == static_cast<int>(w)) {
-                const double cs = hist[m].normal.dot(c.normal);
-                if (cs > best) { best = cs; match = static_cast<int>(m); }
-              }
-            if (match >= 0) { h = hist[match].history; hist[match].wall = -1; }
-            ContactGeometry g;
-            g.normal = c.normal;
-            g.arm_i = P.radius[i] - c.overlap;  // |c.point - xi|: the closest point lies along -n
-            g.arm_partner = 0.0;
-            const Vec3 vw = pose.velocity_at(c.point);
-            g.rel_velocity = P.velocity[i] - g.arm_i * P.omega[i].cross(c.normal) - vw;
-            if (match < 0) {
-              // A real approach reaches at most |v_n| dt of overlap in one step; anything deeper is a
-              // face that appeared inside the sphere (wear exposed it) and must not push.
-              const double reach = std::max(0.0, -g.rel_velocity.dot(c.normal)) * dt;
-              h.overlap_offset = std::max(0.0, c.overlap - reach - 1e-9 * P.radius[i]);
-            }
-            h.overlap_offset = std::min(h.overlap_offset, c.overlap);  // shrinks as the sphere leaves
-            g.overlap = c.overlap - h.overlap_offset;
-            if (g.overlap <= 0.0) {
-              next.push_back({static_cast<int>(w), c.normal, h});
-              continue;
-            }
-            g.rel_omega = P.omega[i] - pose.angular_velocity;
-            g.eff_mass = P.mass[i];
-            g.eff_radius = P.radius[i];
-            const ContactResult r = evaluate_contact(cp, kc, g, dt, h);
-            f += r.force_i;
-            t += r.torque_i;
-            wf[w] -= r.force_i;
-            elastic += r.elastic_energy;
-            ++wall_contacts;
-            next.push_back({static_cast<int>(w), c.normal, h});
-            if (record[w]) {
-              WallContactRecord wr;
-              wr.wall = static_cast<int>(w);
-              wr.feature = c.feature;
-              wr.particle_id = P.id[i];
-              wr.point_body = pose.to_body(c.point);
-              wr.normal_body = pose.dir_to_body(c.normal);
-              wr.normal_force = r.normal_force;
-              wr.tangential_speed = r.tangential_velocity.norm();
-              wr.dt = dt;
-              rec.push_back(wr);
-            }
-          }
+  auto& hist = wall_history_[i];
+  auto& next = s.next;
+  next.clear();
+  const Vec3 xi = P.position[i];
+  const double ri = P.radius[i];
+  for (size_t w = 0; w < nwalls; ++w) {
+    if (w < tracked && !((candidates >> w) & 1)) continue;  // cannot reach i before the next rebuild
+    s.touches.clear();
+    walls_[w]->touches(xi, ri, s.touches);
+    const Pose& pose = walls_[w]->pose();
+    for (const WallTouch& c : s.touches) {
+      // Follow a patch's history across triangles: the previous contact on this wall whose normal
+      // is closest (within 60 degrees) is the same contact.
+      ContactHistory h;
+      double best = 0.5;
+      int match = -1;
+      for (size_t m = 0; m < hist.size(); ++m)
+        if (hist[m].wall == static_cast<int>(w)) {
+          const double cs = hist[m].normal.dot(c.normal);
+          if (cs > best) { best = cs; match = static_cast<int>(m); }
         }
-        hist.swap(next);
+      if (match >= 0) { h = hist[match].history; hist[match].wall = -1; }
+      ContactGeometry g;
+      g.normal = c.normal;
+      g.arm_i = ri - c.overlap;  // |c.point - xi|: the closest point lies along -n
+      g.arm_partner = 0.0;
+      const Vec3 vw = pose.velocity_at(c.point);
+      g.rel_velocity = P.velocity[i] - g.arm_i * P.omega[i].cross(c.normal) - vw;
+      if (match < 0) {
+        // A real approach reaches at most |v_n| dt of overlap in one step; anything deeper is a face
+        // that appeared inside the sphere (wear exposed it) and must not push.
+        const double reach = std::max(0.0, -g.rel_velocity.dot(c.normal)) * dt;
+        h.overlap_offset = std::max(0.0, c.overlap - reach - 1e-9 * ri);
       }
-      P.force[i] = f;
-      P.torque[i] = t;
+      h.overlap_offset = std::min(h.overlap_offset, c.overlap);  // shrinks as the sphere leaves
+      g.overlap = c.overlap - h.overlap_offset;
+      if (g.overlap <= 0.0) {
+        next.push_back({static_cast<int>(w), c.normal, h});
+        continue;
+      }
+      g.rel_omega = P.omega[i] - pose.angular_velocity;
+      g.eff_mass = P.mass[i];
+      g.eff_radius = ri;
+      const ContactResult r = evaluate_contact(cp, kc, g, dt, h);
+      f += r.force_i;
+      t += r.torque_i;
+      s.wall_force[w] -= r.force_i;
+      s.elastic += r.elastic_energy;
+      ++s.contacts;
+      next.push_back({static_cast<int>(w), c.normal, h});
+      if (s.record[w]) {
+        WallContactRecord wr;
+        wr.wall = static_cast<int>(w);
+        wr.feature = c.feature;
+        wr.particle_id = P.id[i];
+        wr.point_body = pose.to_body(c.point);
+        wr.normal_body = pose.dir_to_body(c.normal);
+        wr.normal_force = r.normal_force;
+        wr.tangential_speed = r.tangential_velocity.norm();
+        wr.dt = dt;
+        s.records.push_back(wr);
+      }
     }
   }
-  wall_contacts_ = wall_contacts;
-  wall_force_.assign(walls_.size(), Vec3::Zero());
-  for (const auto& part : wall_force)
-    for (size_t w = 0; w < walls_.size(); ++w) wall_force_[w] += part[w];
-  elastic_energy_ = elastic;
+  hist.swap(next);
+}
+
+void Simulation::compute_forces(double kick_dt) {
+  ensure_skin();
+  if (neighbors_.needs_rebuild(particles_, periodic_)) neighbors_.build(particles_, periodic_);
+  const bool cull = params_.wall_candidates && !walls_.empty();
+  if (cull && wall_candidates_.stale(particles_, periodic_, walls_, neighbors_.skin))
+    wall_candidates_.build(particles_, walls_, neighbors_.skin);
+
+  // 1. Particle pairs, with gravity.
+  double elastic = pair_forces();
+
+  // 2. Per particle, in a fixed order: the reactions of the pairs where it is the partner, then its
+  // wall contacts, then (kick_dt > 0) the second half kick of velocity Verlet, in the same pass.
+  // Contact records are made only for walls that use them (wear, or per-triangle statistics): a
+  // scene that asks for neither pays nothing.
+  const size_t n = particles_.size();
+  const size_t nwalls = walls_.size();
+  const int nthreads = params_.threads;
+  // Per-thread scratch lives across steps so its capacity is reused (no allocation per step).
+  wall_scratch_.resize(nthreads);
+  for (WallScratch& s : wall_scratch_) {
+    s.records.clear();
+    s.wall_force.assign(nwalls, Vec3::Zero());
+    s.record.resize(nwalls);
+    for (size_t w = 0; w < nwalls; ++w)
+      s.record[w] = (wear_law_ && walls_[w]->wearable()) || walls_[w]->wants_contact_records();
+    s.elastic = 0.0;
+    s.contacts = 0;
+  }
+  const ContactParams cp = params_.contact;
+  const ContactConstants kc = contact_constants(cp);
+  const bool always_walls = nwalls > WallCandidates::kTracked || (nwalls > 0 && !cull);
+  Particles& P = particles_;
+  Vec3* __restrict force = P.force.data();
+  Vec3* __restrict torque = P.torque.data();
+  Vec3* __restrict vel = P.velocity.data();
+  Vec3* __restrict omega = P.omega.data();
+  const double* __restrict mass = P.mass.data();
+  const double* __restrict inertia = P.inertia.data();
+  const uint8_t* __restrict fixed = P.fixed.data();
+  const uint32_t* __restrict rstart = neighbors_.rstart.data();
+  const uint32_t* __restrict rpair = neighbors_.rpair.data();
+  const uint8_t* __restrict touching = neighbors_.touching.data();
+  const Vec3* __restrict reaction = pair_force_.data();
+  const Vec3* __restrict reaction_torque = pair_torque_j_.data();
+  const double half = 0.5 * kick_dt;
+#pragma omp parallel num_threads(nthreads)
+  {
+    WallScratch& s = wall_scratch_[omp_get_thread_num()];
+#pragma omp for schedule(static)
+    for (size_t i = 0; i < n; ++i) {
+      Vec3 f = force[i];
+      Vec3 t = torque[i];
+      const uint32_t end = rstart[i + 1];
+      for (uint32_t q = rstart[i]; q < end; ++q) {
+        const uint32_t k = rpair[q];
+        if (touching[k]) { f -= reaction[k]; t += reaction_torque[k]; }
+      }
+      const uint64_t candidates = cull ? wall_candidates_.mask(i) : 0;
+      if (candidates != 0 || always_walls || !wall_history_[i].empty())
+        wall_contacts_of(i, always_walls && !cull ? ~uint64_t(0) : candidates, cp, kc, f, t, s);
+      force[i] = f;
+      torque[i] = t;
+      if (half > 0.0 && !fixed[i]) {
+        vel[i] += (half / mass[i]) * f;
+        omega[i] += (half / inertia[i]) * t;
+      }
+    }
+  }
+  size_t wall_contacts = 0;
+  wall_force_.assign(nwalls, Vec3::Zero());
   wall_records_.clear();
-  for (auto& r : records) wall_records_.insert(wall_records_.end(), r.begin(), r.end());
+  for (const WallScratch& s : wall_scratch_) {  // thread order: the records stay in particle order
+    wall_contacts += s.contacts;
+    elastic += s.elastic;
+    for (size_t w = 0; w < nwalls; ++w) wall_force_[w] += s.wall_force[w];
+    wall_records_.insert(wall_records_.end(), s.records.begin(), s.records.end());
+  }
+  wall_contacts_ = wall_contacts;
+  elastic_energy_ = elastic;
   forces_valid_ = true;
 }
 
@@ -364,33 +434,35 @@ void Simulation::step() {
   ensure_time_step();
   if (!forces_valid_) {
     for (auto& w : walls_) w->set_time(time_);
-    compute_forces();
+    compute_forces(0.0);
   }
   insert_particles();
   const double dt = dt_;
   auto& P = particles_;
   const size_t n = P.size();
   // Velocity Verlet (Allen & Tildesley 1987, eq. 3.19): half kick, drift ...
+  Vec3* __restrict x = P.position.data();
+  Vec3* __restrict v = P.velocity.data();
+  Vec3* __restrict w = P.omega.data();
+  const Vec3* __restrict f = P.force.data();
+  const Vec3* __restrict t = P.torque.data();
+  const double* __restrict mass = P.mass.data();
+  const double* __restrict inertia = P.inertia.data();
+  const uint8_t* __restrict fixed = P.fixed.data();
+  const PeriodicAxes per = periodic_;
+  const bool wrap = per.any();
 #pragma omp parallel for schedule(static)
   for (size_t i = 0; i < n; ++i) {
-    if (P.fixed[i]) continue;
-    P.velocity[i] += (0.5 * dt / P.mass[i]) * P.force[i];
-    P.omega[i] += (0.5 * dt / P.inertia[i]) * P.torque[i];
-    P.position[i] += dt * P.velocity[i];
-    if (periodic_.any()) periodic_.wrap_position(P.position[i]);
+    if (fixed[i]) continue;
+    v[i] += (0.5 * dt / mass[i]) * f[i];
+    w[i] += (0.5 * dt / inertia[i]) * t[i];
+    x[i] += dt * v[i];
+    if (wrap) per.wrap_position(x[i]);
   }
   delete_particles();
   time_ = static_cast<double>(step_ + 1) * dt;  // no accumulated rounding in the clock
   for (auto& w : walls_) w->set_time(time_);
-  compute_forces();
-  // ... and the second half kick with the new forces.
-  const size_t m = P.size();
-#pragma omp parallel for schedule(static)
-  for (size_t i = 0; i < m; ++i) {
-    if (P.fixed[i]) continue;
-    P.velocity[i] += (0.5 * dt / P.mass[i]) * P.force[i];
-    P.omega[i] += (0.5 * dt / P.inertia[i]) * P.torque[i];
-  }
+  compute_forces(dt);  // ... and the second half kick with the new forces, in the same pass
   ++step_;
   deliver_contacts();
   for (auto& w : walls_) w->end_step(time_, step_);

@@ -87,7 +87,10 @@ class Simulation {
   void load_state(const std::vector<char>& bytes);
 
  private:
-  void compute_forces();
+  // Forces and torques of every contact; with kick_dt > 0 also the second half kick of velocity
+  // Verlet over kick_dt, in the same pass over the particles.
+  void compute_forces(double kick_dt);
+  double pair_forces();      // particle pairs and gravity into force/torque; returns elastic energy (J)
   void deliver_contacts();  // contact records to the walls that use them, debris to wearable walls
   void insert_particles();
   void delete_particles();
@@ -127,9 +130,19 @@ class Simulation {
   // Per-pair reactions of the last force evaluation (indexed like the neighbour list): the force on
   // i (minus it on j) and the torque on j, gathered by j after the pair loop.
   std::vector<Vec3> pair_force_, pair_torque_j_;
-  // Per-thread scratch of the force loop (not state): wall contact records and wall forces.
-  std::vector<std::vector<WallContactRecord>> thread_records_;
-  std::vector<std::vector<Vec3>> thread_wall_force_;
+  // Per-thread scratch of the wall contacts (not state).
+  struct WallScratch {
+    std::vector<WallTouch> touches;
+    std::vector<WallContactState> next;
+    std::vector<WallContactRecord> records;  // this thread's records, in particle order
+    std::vector<Vec3> wall_force;            // per wall
+    std::vector<uint8_t> record;             // per wall: make contact records
+    double elastic = 0.0;
+    size_t contacts = 0;
+  };
+  std::vector<WallScratch> wall_scratch_;
+  void wall_contacts_of(size_t i, uint64_t candidates, const ContactParams& cp, const ContactConstants& kc, Vec3& f,
+                        Vec3& t, WallScratch& s);
 };
 
 }  // namespace tw
