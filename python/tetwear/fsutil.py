@@ -11,6 +11,9 @@ def atomic_write_bytes(path, data: bytes, durable: bool = True):
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        # mkstemp makes the file 0600; results are for sharing, so give it the mode a plain open()
+        # would (0666 less the umask).
+        os.fchmod(fd, 0o666 & ~_UMASK)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             if durable:
@@ -25,6 +28,15 @@ def atomic_write_bytes(path, data: bytes, durable: bool = True):
         raise
     if durable:
         fsync_dir(path.parent)
+
+
+def _read_umask() -> int:
+    mask = os.umask(0)  # the only portable way to read it is to set it; restored at once
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()  # read once, at import: setting it later could race with other threads
 
 
 def atomic_write_text(path, text: str, durable: bool = True):

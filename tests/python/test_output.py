@@ -179,3 +179,14 @@ def test_section_of_the_floor_is_written(finished_run):
     assert len(seg) > 0 and np.allclose(seg[:, [2, 5]], 0.0) and np.allclose(seg[:, [1, 4]], 0.01)
     lo, hi = model.scene.domain_box()
     assert np.abs(seg[:, 0] - seg[:, 3]).sum() == pytest.approx(hi[0] - lo[0], rel=1e-12)
+
+
+def test_atomic_writes_get_the_mode_of_a_plain_open(tmp_path):
+    # mkstemp creates 0600 files; outputs are meant to be shared like any file the user writes.
+    import os
+
+    from tetwear.fsutil import atomic_write_text
+    atomic_write_text(tmp_path / "a.txt", "x")
+    with open(tmp_path / "b.txt", "w") as f:
+        f.write("x")
+    assert os.stat(tmp_path / "a.txt").st_mode & 0o777 == os.stat(tmp_path / "b.txt").st_mode & 0o777
