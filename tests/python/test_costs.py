@@ -18,3 +18,18 @@ def test_declared_but_unused_features_leave_the_trajectory_unchanged(capsys):
         assert fig[f"identical_trajectory_{name}"] is True
         assert fig[f"ratio_{name}"] > 0 and fig[f"ms_per_step_{name}"] > 0
     assert fig["ms_per_step_plain"] > 0 and "ratio_rolling_torsion_on" in fig and "meets_target" in fig
+
+
+def test_bench_settle_reports_the_thread_speed_up_with_unit_named_keys(capsys):
+    import json
+
+    from tetwear.cli import main
+    assert main(["bench", "settle", "--particles", "300", "--steps", "10", "--repeats", "1",
+                 "--settle-time", "0.005", "--vs-threads", "2", "--json"]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    assert figures["particles"] == 300
+    for key in ("particle_steps_per_s", "ms_per_step", "peak_rss_mb", "particle_steps_per_s_2_threads",
+                "ratio_2_threads_vs_1"):
+        assert figures[key] > 0, key
+    assert abs(figures["ratio_2_threads_vs_1"] - figures["particle_steps_per_s_2_threads"]
+               / figures["particle_steps_per_s"]) < 1e-12

@@ -27,11 +27,6 @@ def timed_steps(sim, steps: int) -> float:
     return time.perf_counter() - t0
 
 
-def best_of(sim, steps: int, repeats: int) -> float:
-    """The fastest of `repeats` timed blocks of `steps` steps: the least disturbed by other load."""
-    return min(timed_steps(sim, steps) for _ in range(repeats))
-
-
 def report(title: str, rows: list[tuple[str, object, str]], figures: dict, as_json: bool,
            out=None) -> None:
     """rows: (label, value, unit) for the table; figures: unit-named keys for JSON."""

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from .common import add_common_args, best_of, peak_rss_mb, report
+from .common import add_common_args, peak_rss_mb, report, timed_steps
 
 RADIUS_M = 0.005
 DENSITY = 2500.0
@@ -21,6 +21,9 @@ def add_parser(sub) -> None:
     p.add_argument("--steps", type=int, default=400, help="timed steps per block (default 400)")
     p.add_argument("--repeats", type=int, default=3, help="timed blocks; the fastest counts")
     p.add_argument("--settle-time", type=float, default=0.15, help="simulated seconds before timing")
+    p.add_argument("--vs-threads", type=int, default=0, metavar="M",
+                   help="also time M threads on the same bed, in blocks interleaved with --threads, and print "
+                        "the speed-up (results do not depend on the thread count, so both time one trajectory)")
     add_common_args(p)
     p.set_defaults(func=run)
 
@@ -73,11 +76,19 @@ def build_settle_scene(n: int, threads: int = 1, floor=None, friction: float = 0
 
 
 def run(args) -> int:
+    if args.vs_threads < 0:
+        raise SystemExit("bench settle: --vs-threads: expected M >= 1 (or 0 for none)")
     sim, _ = build_settle_scene(args.particles, args.threads)
     sim.run_until(args.settle_time)
     contacts = sim.stats()["particle_contacts"]
-    seconds = best_of(sim, args.steps, args.repeats)
     n = len(sim.particles)
+    counts = [args.threads] + ([args.vs_threads] if args.vs_threads else [])
+    best = {t: float("inf") for t in counts}
+    for _ in range(args.repeats):  # interleaved: both thread counts see the same machine load
+        for t in counts:
+            sim.set_threads(t)
+            best[t] = min(best[t], timed_steps(sim, args.steps))
+    seconds = best[args.threads]
     rate = n * args.steps / seconds
     figures = {
         "particles": n,
@@ -87,11 +98,19 @@ def run(args) -> int:
         "ms_per_step": 1e3 * seconds / args.steps,
         "peak_rss_mb": peak_rss_mb(),
     }
-    report(f"bench settle: {n} spheres, {args.threads} thread(s), friction with history", [
+    rows = [
         ("particles", n, ""),
         ("contacts per particle", figures["contacts_per_particle"], ""),
         ("throughput", rate, "particle-steps/s"),
         ("step time", figures["ms_per_step"], "ms"),
-        ("peak memory", figures["peak_rss_mb"], "MB"),
-    ], figures, args.json)
+    ]
+    if args.vs_threads:
+        m = args.vs_threads
+        other = n * args.steps / best[m]
+        figures[f"particle_steps_per_s_{m}_threads"] = other
+        figures[f"ratio_{m}_threads_vs_{args.threads}"] = other / rate
+        rows += [(f"throughput, {m} threads", other, "particle-steps/s"),
+                 (f"speed-up {m} vs {args.threads} threads", other / rate, "x")]
+    rows.append(("peak memory", figures["peak_rss_mb"], "MB"))
+    report(f"bench settle: {n} spheres, {args.threads} thread(s), friction with history", rows, figures, args.json)
     return 0
