@@ -1,5 +1,7 @@
 #include "neighbor_list.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -135,7 +137,9 @@ void NeighborList::build(const Particles& p, const PeriodicAxes& periodic) {
     return k;
   };
 
-  // Two passes (count, then fill) so the CSR arrays are built in parallel without locks.
+  // One visit per particle: each block of consecutive particles collects its pairs in its own
+  // buffer (sorted per particle), then the blocks are copied into place; no locks, and the list
+  // does not depend on the thread count.
   auto visit = [&](size_t i, auto&& emit) {
     const Vec3& x = p.position[i];
     const double ri = p.radius[i];
@@ -156,12 +160,20 @@ void NeighborList::build(const Particles& p, const PeriodicAxes& periodic) {
           }
         }
   };
+  const int blocks = std::max(1, omp_get_max_threads());
+  if (block_pairs_.size() < static_cast<size_t>(blocks)) block_pairs_.resize(blocks);
+  auto block_begin = [&](int b) { return n * static_cast<size_t>(b) / static_cast<size_t>(blocks); };
   count_.assign(n, 0);
-#pragma omp parallel for schedule(dynamic, 256)
-  for (size_t i = 0; i < n; ++i) {
-    uint32_t c = 0;
-    visit(i, [&](uint32_t) { ++c; });
-    count_[i] = c;
+#pragma omp parallel for schedule(static, 1)
+  for (int b = 0; b < blocks; ++b) {
+    std::vector<uint32_t>& buf = block_pairs_[b];
+    buf.clear();
+    for (size_t i = block_begin(b); i < block_begin(b + 1); ++i) {
+      const size_t first = buf.size();
+      visit(i, [&](uint32_t j) { buf.push_back(j); });
+      std::sort(buf.begin() + first, buf.end());
+      count_[i] = static_cast<uint32_t>(buf.size() - first);
+    }
   }
   std::vector<uint32_t> new_start(n + 1, 0);
   for (size_t i = 0; i < n; ++i) new_start[i + 1] = new_start[i] + count_[i];
@@ -171,21 +183,22 @@ void NeighborList::build(const Particles& p, const PeriodicAxes& periodic) {
   std::vector<Vec3> new_rolling(has_rolling_ ? new_start[n] : 0, Vec3::Zero());
   std::vector<double> new_torsion(has_torsion_ ? new_start[n] : 0, 0.0);
   const bool carry = start.size() == n + 1;  // old list refers to the same particles
-#pragma omp parallel for schedule(dynamic, 256)
-  for (size_t i = 0; i < n; ++i) {
-    uint32_t k = new_start[i];
-    visit(i, [&](uint32_t j) { new_partner[k++] = j; });
-    std::sort(new_partner.begin() + new_start[i], new_partner.begin() + new_start[i + 1]);
+#pragma omp parallel for schedule(static, 1)
+  for (int b = 0; b < blocks; ++b) {
+    const std::vector<uint32_t>& buf = block_pairs_[b];
+    std::copy(buf.begin(), buf.end(), new_partner.begin() + new_start[block_begin(b)]);
     if (!carry) continue;
-    // Merge with the old sorted list of i to carry the histories of persisting pairs.
-    uint32_t o = start[i];
-    for (uint32_t q = new_start[i]; q < new_start[i + 1]; ++q) {
-      while (o < start[i + 1] && partner[o] < new_partner[q]) ++o;
-      if (o < start[i + 1] && partner[o] == new_partner[q]) {
-        new_touching[q] = touching[o];
-        if (has_sliding_) new_sliding[q] = sliding[o];
-        if (has_rolling_) new_rolling[q] = rolling[o];
-        if (has_torsion_) new_torsion[q] = torsion[o];
+    for (size_t i = block_begin(b); i < block_begin(b + 1); ++i) {
+      // Merge with the old sorted list of i to carry the springs of persisting pairs.
+      uint32_t o = start[i];
+      for (uint32_t q = new_start[i]; q < new_start[i + 1]; ++q) {
+        while (o < start[i + 1] && partner[o] < new_partner[q]) ++o;
+        if (o < start[i + 1] && partner[o] == new_partner[q]) {
+          new_touching[q] = touching[o];
+          if (has_sliding_) new_sliding[q] = sliding[o];
+          if (has_rolling_) new_rolling[q] = rolling[o];
+          if (has_torsion_) new_torsion[q] = torsion[o];
+        }
       }
     }
   }

@@ -51,6 +51,7 @@ class NeighborList {
   void size_springs(size_t n);
   // Scratch reused between builds (not state).
   std::vector<uint32_t> cell_start_, cell_items_, count_;
+  std::vector<std::vector<uint32_t>> block_pairs_;  // per block of particles: their new pairs
 };
 
 }  // namespace tw
