@@ -31,6 +31,13 @@ void scale_field(const std::vector<int>& moved, std::vector<Vec3>& displacement,
 
 }  // namespace
 
+SolveReport DisplacementSolver::solve(const SweptMesh& mesh, const std::vector<int>& moved,
+                                      std::vector<Vec3>& displacement, double target_m3) const {
+  std::vector<int> incident;
+  if (uses_incident_triangles()) incident_triangles(mesh.adjacency, moved, incident);
+  return solve(mesh, moved, incident, displacement, target_m3);
+}
+
 // ------------------------------------------------------------------------------------------------
 // thesis
 
@@ -40,7 +47,8 @@ ThesisSolver::ThesisSolver(ThesisSolverParams p) : p_(p) {
 }
 
 SolveReport ThesisSolver::solve(const SweptMesh& mesh, const std::vector<int>& moved,
-                                std::vector<Vec3>& displacement, double target_m3) const {
+                                const std::vector<int>& /*incident*/, std::vector<Vec3>& displacement,
+                                double target_m3) const {
   SolveReport r;
   r.target_m3 = target_m3;
   if (moved.empty() || !(target_m3 > 0.0)) {
@@ -56,10 +64,14 @@ SolveReport ThesisSolver::solve(const SweptMesh& mesh, const std::vector<int>& m
     for (size_t i = 0; i < every.size(); ++i) every[i] = static_cast<int>(i);
   }
   const std::vector<int>& visit = p_.loop_all_vertices ? every : moved;
-  double volume = 0.0;
+  double volume = 0.0, swept_signed = 0.0;
   for (;;) {
+    // The signed report of the field is computed in the same pass: only the last one is kept, the
+    // field the loop ends with (it is not rescaled after its evaluation). It equals the separate
+    // summed-tetrahedra pass to rounding, < 1e-12 relative (see swept_volume.h), and costs no
+    // extra visit of the triangles.
     volume = swept_volume_abs_thesis(mesh.vertices, mesh.triangles, mesh.adjacency, displacement, visit,
-                                     &r.triangles_visited);
+                                     swept_signed, &r.triangles_visited);
     ++r.evaluations;
     if (!(volume > 0.0) || !std::isfinite(volume)) {
       // The thesis would multiply by target / 0 here; moving nothing is the only finite answer.
@@ -67,6 +79,7 @@ SolveReport ThesisSolver::solve(const SweptMesh& mesh, const std::vector<int>& m
       scale_field(moved, displacement, 0.0);
       r.scale = 0.0;
       volume = 0.0;
+      swept_signed = 0.0;  // the zero field sweeps nothing
       break;
     }
     const double ratio = target_m3 / volume;
@@ -84,9 +97,7 @@ SolveReport ThesisSolver::solve(const SweptMesh& mesh, const std::vector<int>& m
     ++r.rescalings;
   }
   r.matched_m3 = volume;
-  std::vector<int> tris;
-  incident_triangles(mesh.adjacency, moved, tris);
-  r.swept_signed_m3 = swept_volume_signed(mesh.vertices, mesh.triangles, displacement, tris, &r.triangles_visited);
+  r.swept_signed_m3 = swept_signed;
   return r;
 }
 
@@ -226,16 +237,15 @@ ExactSolver::ExactSolver(ExactSolverParams p) : p_(p) {
 }
 
 SolveReport ExactSolver::solve(const SweptMesh& mesh, const std::vector<int>& moved,
-                               std::vector<Vec3>& displacement, double target_m3) const {
+                               const std::vector<int>& incident, std::vector<Vec3>& displacement,
+                               double target_m3) const {
   SolveReport r;
   r.target_m3 = target_m3;
   if (moved.empty() || !(target_m3 > 0.0)) {
     scale_field(moved, displacement, 0.0);
     return r;
   }
-  std::vector<int> tris;
-  incident_triangles(mesh.adjacency, moved, tris);
-  const SweptCubic cubic = swept_volume_cubic(mesh.vertices, mesh.triangles, displacement, tris, &r.triangles_visited);
+  const SweptCubic cubic = swept_volume_cubic(mesh.vertices, mesh.triangles, displacement, incident, &r.triangles_visited);
   ++r.evaluations;
   // The root is found to a tighter tolerance than asked so that the check below, on summed
   // tetrahedra (rounded differently from the polynomial), passes.
@@ -249,7 +259,7 @@ SolveReport ExactSolver::solve(const SweptMesh& mesh, const std::vector<int>& mo
   }
   r.scale = s;
   scale_field(moved, displacement, s);
-  r.swept_signed_m3 = swept_volume_signed(mesh.vertices, mesh.triangles, displacement, tris, &r.triangles_visited);
+  r.swept_signed_m3 = swept_volume_signed(mesh.vertices, mesh.triangles, displacement, incident, &r.triangles_visited);
   ++r.evaluations;
   r.matched_m3 = r.swept_signed_m3;
   if (limited)

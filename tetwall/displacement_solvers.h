@@ -61,9 +61,16 @@ class DisplacementSolver {
   virtual std::string name() const = 0;
   // Scales displacement[v] for every v in `moved` (ascending, unique; every vertex with a non-zero
   // displacement must be listed) so the swept volume equals target_m3. Entries not in `moved` are
-  // neither read beyond being zero nor written.
-  virtual SolveReport solve(const SweptMesh& mesh, const std::vector<int>& moved,
+  // neither read beyond being zero nor written. `incident`: the triangles incident to `moved`, each
+  // once, ascending (incident_triangles()); signed volumes are summed in that order. A caller that
+  // updates every step builds it once and uses it for its other work on the same set.
+  virtual SolveReport solve(const SweptMesh& mesh, const std::vector<int>& moved, const std::vector<int>& incident,
                             std::vector<Vec3>& displacement, double target_m3) const = 0;
+  // false: solve() ignores `incident` (the caller may pass an empty list and save building it).
+  virtual bool uses_incident_triangles() const { return true; }
+  // The same, building `incident` here (tests, one-off calls).
+  SolveReport solve(const SweptMesh& mesh, const std::vector<int>& moved, std::vector<Vec3>& displacement,
+                    double target_m3) const;
 };
 
 struct ThesisSolverParams {
@@ -80,8 +87,11 @@ class ThesisSolver final : public DisplacementSolver {
  public:
   explicit ThesisSolver(ThesisSolverParams p = {});
   std::string name() const override { return "thesis"; }
-  SolveReport solve(const SweptMesh& mesh, const std::vector<int>& moved, std::vector<Vec3>& displacement,
-                    double target_m3) const override;
+  // The signed report comes out of the last evaluation's pass (swept_volume_abs_thesis's signed_m3).
+  bool uses_incident_triangles() const override { return false; }
+  using DisplacementSolver::solve;
+  SolveReport solve(const SweptMesh& mesh, const std::vector<int>& moved, const std::vector<int>& incident,
+                    std::vector<Vec3>& displacement, double target_m3) const override;
   const ThesisSolverParams& params() const { return p_; }
 
  private:
@@ -99,8 +109,9 @@ class ExactSolver final : public DisplacementSolver {
  public:
   explicit ExactSolver(ExactSolverParams p = {});
   std::string name() const override { return "exact"; }
-  SolveReport solve(const SweptMesh& mesh, const std::vector<int>& moved, std::vector<Vec3>& displacement,
-                    double target_m3) const override;
+  using DisplacementSolver::solve;
+  SolveReport solve(const SweptMesh& mesh, const std::vector<int>& moved, const std::vector<int>& incident,
+                    std::vector<Vec3>& displacement, double target_m3) const override;
   const ExactSolverParams& params() const { return p_; }
 
  private:

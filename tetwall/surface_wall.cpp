@@ -77,6 +77,7 @@ SurfaceWall::SurfaceWall(std::vector<Vec3> vertices, std::vector<Vec3i> triangle
   offset_.assign(nv, Vec3::Zero());
   touched_flag_.assign(nv, 0);
   triangle_debris_.assign(triangles_.size(), 0.0);
+  triangle_mark_.assign(triangles_.size(), 0);
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -207,8 +208,10 @@ void SurfaceWall::update(double t, int64_t step) {
   const double target = stats_.debris_pending_m3;
 
   // The moved set: touched vertices and their companions, ascending (the thesis's loop order).
-  std::vector<int> moved = touched_;
-  std::vector<int> groups;
+  std::vector<int>& moved = moved_;
+  std::vector<int>& groups = moved_groups_;
+  moved.assign(touched_.begin(), touched_.end());
+  groups.clear();
   for (int v : touched_)
     if (group_of_[v] >= 0) groups.push_back(group_of_[v]);
   std::sort(groups.begin(), groups.end());
@@ -226,16 +229,25 @@ void SurfaceWall::update(double t, int64_t step) {
     for (int v : groups_[g]) scratch_[v] = sum;
   }
 
+  // The triangles around the moved set, once per update for a solver that uses them (ascending:
+  // the exact solver's cubic and signed volume are summed in that order, as before). The thesis
+  // solver gets its signed report from its own last pass and needs no list.
+  if (solver_->uses_incident_triangles())
+    incident_triangles(adjacency_, moved, triangle_mark_, incident_);
+  else
+    incident_.clear();
   const SweptMesh sm{mesh_.vertices(), triangles_, adjacency_};
-  last_report_ = solver_->solve(sm, moved, scratch_, target);
+  last_report_ = solver_->solve(sm, moved, incident_, scratch_, target);
   const SolveReport& rep = last_report_;
 
   // Positions are original + accumulated offset: the offset sums small moves with rounding
   // relative to itself (not to the ~1 m coordinates), and the position is rounded once, so
   // rounding does not accumulate over millions of updates. One batched move re-indexes each
   // affected triangle once.
-  std::vector<int> ids;
-  std::vector<Vec3> to;
+  std::vector<int>& ids = move_ids_;
+  std::vector<Vec3>& to = move_to_;
+  ids.clear();
+  to.clear();
   for (int v : moved) {
     if (scratch_[v] != Vec3::Zero()) {
       offset_[v] += scratch_[v];

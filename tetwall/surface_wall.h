@@ -136,6 +136,15 @@ class SurfaceWall final : public Wall {
   std::vector<int> touched_;
   std::vector<Vec3> scratch_;             // solver field, zero outside the moved set
   std::vector<Vec3> offset_;              // accumulated displacement: position = original + offset
+  // update()'s buffers, kept between calls (no meaning between them): the moved set, its companion
+  // groups, the triangles incident to it (built once per update, ascending, deduplicated with a
+  // mark per triangle), and the batched vertex move.
+  std::vector<int> moved_;
+  std::vector<int> moved_groups_;
+  std::vector<int> incident_;
+  std::vector<uint8_t> triangle_mark_;    // all zero between calls
+  std::vector<int> move_ids_;
+  std::vector<Vec3> move_to_;
 
   std::vector<double> triangle_debris_;
   int steps_since_update_ = 0;

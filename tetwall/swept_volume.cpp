@@ -35,6 +35,19 @@ void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>
   out.erase(std::unique(out.begin(), out.end()), out.end());
 }
 
+void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>& vertices,
+                        std::vector<uint8_t>& mark, std::vector<int>& out) {
+  out.clear();
+  for (int v : vertices)
+    for (const int* t = adjacency.begin(v); t != adjacency.end(v); ++t)
+      if (!mark[*t]) {
+        mark[*t] = 1;
+        out.push_back(*t);
+      }
+  for (int t : out) mark[t] = 0;
+  std::sort(out.begin(), out.end());
+}
+
 double SweptCubic::magnitude(double s) const {
   return std::abs(c1 * s) + std::abs(c2 * s * s) + std::abs(c3 * s * s * s);
 }
@@ -161,6 +174,33 @@ double swept_volume_abs_thesis(const std::vector<Vec3>& vertices, const std::vec
     visited += adjacency.count(i);
   }
   if (triangles_visited) *triangles_visited += visited;
+  return total;
+}
+
+double swept_volume_abs_thesis(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,
+                               const VertexTriangles& adjacency, const std::vector<Vec3>& displacement,
+                               const std::vector<int>& moved, double& signed_m3, int64_t* triangles_visited) {
+  // The abs sum is the loop above term for term (same expressions, same order). The signed term of
+  // the tetrahedron is triangle_swept_signed's stage term: the corners moved before i (a < i) are
+  // displaced by u, so (a0 + u1 - u0) x (b0 + u2 - u0) . d_i with a0, b0 the original edges.
+  auto current = [&](int a, int i) -> Vec3 { return a < i ? Vec3(vertices[a] + displacement[a]) : vertices[a]; };
+  auto done = [&](int a, int i) -> Vec3 { return a < i ? displacement[a] : Vec3(Vec3::Zero()); };
+  double total = 0.0, sweep = 0.0;
+  int64_t visited = 0;
+  for (int i : moved) {
+    const Vec3& di = displacement[i];
+    const Vec3 moved_i = vertices[i] + di;
+    for (const int* t = adjacency.begin(i); t != adjacency.end(i); ++t) {
+      const Vec3i& tri = triangles[*t];
+      total += tet_volume_abs(current(tri[0], i), current(tri[1], i), current(tri[2], i), moved_i);
+      const Vec3 u0 = done(tri[0], i), u1 = done(tri[1], i), u2 = done(tri[2], i);
+      const Vec3 a0 = vertices[tri[1]] - vertices[tri[0]], b0 = vertices[tri[2]] - vertices[tri[0]];
+      sweep += (a0 + (u1 - u0)).cross(b0 + (u2 - u0)).dot(di);
+    }
+    visited += adjacency.count(i);
+  }
+  if (triangles_visited) *triangles_visited += visited;
+  signed_m3 = -sweep / 6.0;  // into the wall = against the outward normal = positive
   return total;
 }
 

@@ -40,6 +40,12 @@ VertexTriangles build_vertex_triangles(int vertex_count, const std::vector<Vec3i
 // incident triangles, independent of the mesh size.
 void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>& vertices,
                         std::vector<int>& out);
+// The same list built with a mark per triangle (`mark`: one byte per triangle, all zero on entry
+// and on return) instead of sorting every incidence: only the ~3x fewer distinct triangles are
+// sorted. Cost O(k + u log u) for k incidences and u distinct triangles. The result is ascending,
+// identical to the function above; callers that sum over it keep that summation order.
+void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>& vertices,
+                        std::vector<uint8_t>& mark, std::vector<int>& out);
 
 // Signed tetrahedron volume det(b - a, c - a, d - a) / 6: positive when d lies on the side that
 // (b - a) x (c - a) points to. Inline: the thesis measure calls it for every tetrahedron of every
@@ -94,6 +100,19 @@ SweptCubic swept_volume_cubic(const std::vector<Vec3>& vertices, const std::vect
 double swept_volume_abs_thesis(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,
                                const VertexTriangles& adjacency, const std::vector<Vec3>& displacement,
                                const std::vector<int>& moved, int64_t* triangles_visited = nullptr);
+
+// The thesis's measure above, bit for bit the same value, and in the same pass the signed swept
+// volume of the same field (`signed_m3`, the well-conditioned edge form of triangle_swept_signed).
+// The signed value sums the same tetrahedra as swept_volume_signed over the incident triangles but
+// vertex by vertex instead of triangle by triangle, so it differs from it only by rounding: each
+// sum carries a relative error of at most ~n eps sum|tet| / |sum| for n tetrahedra, below 1e-12 for
+// the few hundred tetrahedra of a wear update whose tetrahedra do not cancel (a field into the
+// wall); the tests check 1e-12 on random fields. It saves a solver the separate signed pass (and
+// the incident-triangle list) on the field it evaluates last.
+double swept_volume_abs_thesis(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,
+                               const VertexTriangles& adjacency, const std::vector<Vec3>& displacement,
+                               const std::vector<int>& moved, double& signed_m3,
+                               int64_t* triangles_visited = nullptr);
 
 // --- whole mesh conveniences (tests, studies) ---------------------------------------------------
 double swept_volume_signed(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,

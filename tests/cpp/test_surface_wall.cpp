@@ -3,6 +3,7 @@
 // periodic companions, update interval, locality, checkpoints).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <functional>
@@ -223,6 +224,54 @@ TEST(SweptVolume, LocalSubsetsEqualTheWholeMeshAndCountVisits) {
   EXPECT_LE(visited, 18);
 }
 
+TEST(SweptVolume, MarkedIncidentTrianglesEqualTheSortedList) {
+  Rng rng(11);
+  const Mesh m = grid(12, 9, 1.0, 1.0);
+  const VertexTriangles adj = build_vertex_triangles(static_cast<int>(m.x.size()), m.t);
+  std::vector<uint8_t> mark(m.t.size(), 0);
+  std::vector<int> sorted, marked;
+  for (int trial = 0; trial < 20; ++trial) {
+    std::vector<int> vs;
+    for (size_t v = 0; v < m.x.size(); ++v)
+      if (rng.u() < 0.1) vs.push_back(static_cast<int>(v));
+    incident_triangles(adj, vs, sorted);
+    incident_triangles(adj, vs, mark, marked);
+    EXPECT_EQ(marked, sorted);
+    EXPECT_EQ(std::count(mark.begin(), mark.end(), 1), 0);  // the marks are cleared for the next call
+  }
+}
+
+TEST(SweptVolume, SignedVolumeFromTheThesisPassMatchesTheSummedTriangles) {
+  // The fused pass sums the same tetrahedra as swept_volume_signed in another order: equal to
+  // rounding. 1e-12 relative is the bound the thesis solver's report promises (swept_volume.h);
+  // the fields here point into the wall, as wear does, so the tetrahedra do not cancel. The abs
+  // measure it returns is the thesis's value bit for bit.
+  Rng rng(5);
+  const Mesh m = grid(16, 16, 0.05, 0.05, [](double x, double y) { return 0.4 + 0.003 * std::sin(90 * x) * std::cos(70 * y); });
+  const VertexTriangles adj = build_vertex_triangles(static_cast<int>(m.x.size()), m.t);
+  for (const double size_m : {1e-3, 1e-7, 1e-11}) {
+    std::vector<Vec3> d(m.x.size(), Vec3::Zero());
+    std::vector<int> moved;
+    for (size_t v = 0; v < m.x.size(); ++v)
+      if (rng.u() < 0.2) {
+        moved.push_back(static_cast<int>(v));
+        d[v] = size_m * (Vec3(0, 0, -1) + 0.3 * rng.vec(1.0));
+      }
+    std::vector<int> tris;
+    incident_triangles(adj, moved, tris);
+    const double reference = swept_volume_signed(m.x, m.t, d, tris);
+    ASSERT_GT(reference, 0.0);
+    double fused = 0.0;
+    int64_t visited = 0;
+    EXPECT_EQ(swept_volume_abs_thesis(m.x, m.t, adj, d, moved, fused, &visited),
+              swept_volume_abs_thesis(m.x, m.t, adj, d, moved));
+    EXPECT_NEAR(fused, reference, 1e-12 * reference) << "displacement " << size_m << " m";
+    int64_t incidences = 0;
+    for (int v : moved) incidences += adj.count(v);
+    EXPECT_EQ(visited, incidences);
+  }
+}
+
 TEST(SweptVolume, BadTriangleIndexIsRejected) {
   EXPECT_THROW(build_vertex_triangles(3, {Vec3i(0, 1, 3)}), std::invalid_argument);
 }
@@ -370,6 +419,16 @@ TEST(ThesisSolver, ZeroVolumeFieldMovesNothing) {
   const SolveReport r = ThesisSolver().solve({m.x, m.t, adj}, {4}, d, 1e-3);
   EXPECT_EQ(r.status, SolveStatus::no_solution);
   EXPECT_EQ(d[4], Vec3::Zero());
+}
+
+TEST(ThesisSolver, SignedReportMatchesASeparatePassOnTheFinalField) {
+  const Problem p = random_problem(21, 0.05);
+  std::vector<Vec3> d = p.d;
+  const std::vector<int> moved = all_vertices(p.m.x.size());
+  const SolveReport r = ThesisSolver().solve({p.m.x, p.m.t, p.adj}, moved, d, p.target);
+  ASSERT_GT(r.evaluations, 1);
+  const double separate = swept_volume_signed(p.m.x, p.m.t, d);
+  EXPECT_NEAR(r.swept_signed_m3, separate, 1e-12 * std::abs(separate));
 }
 
 TEST(ExactSolver, MatchesTheTargetTo1e9AcrossSeverities) {
