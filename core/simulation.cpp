@@ -10,6 +10,16 @@
 
 namespace tw {
 
+namespace {
+
+// Half a velocity-Verlet kick (Allen & Tildesley 1987, eq. 3.19): over half_dt = dt / 2.
+inline void half_kick(Vec3& v, Vec3& w, const Vec3& f, const Vec3& t, double mass, double inertia, double half_dt) {
+  v += (half_dt / mass) * f;
+  w += (half_dt / inertia) * t;
+}
+
+}  // namespace
+
 Simulation::Simulation(SimulationParams params) : params_(std::move(params)) {
   params_.contact.validate();
   if (params_.dt_s < 0 || !std::isfinite(params_.dt_s))
@@ -17,6 +27,7 @@ Simulation::Simulation(SimulationParams params) : params_(std::move(params)) {
   if (params_.threads < 1) throw std::invalid_argument("simulation.threads: expected >= 1");
   dt_ = params_.dt_s;
   const ContactParams& cp = params_.contact;
+  contact_k_ = contact_constants(cp);  // the parameters are fixed for the simulation's life
   neighbors_.set_springs(cp.has_tangential(), cp.has_rolling(), cp.has_torsion());
   if (dt_ == 0.0 && params_.contact.normal_model == NormalModel::LinearSpringDashpot &&
       params_.contact.linear_scaling == LinearScaling::PerContact)
@@ -182,7 +193,7 @@ double Simulation::pair_forces() {
   pair_force_.resize(npairs);
   pair_torque_j_.resize(npairs);
   const ContactParams cp = params_.contact;
-  const ContactConstants kc = contact_constants(cp);
+  const ContactConstants kc = contact_k_;
   const double dt = dt_;
   const Vec3 gravity = params_.gravity;
   const PeriodicAxes per = periodic_;
@@ -318,7 +329,7 @@ void Simulation::wall_contacts_of(size_t i, uint64_t candidates, const ContactPa
       s.elastic += r.elastic_energy;
       ++s.contacts;
       next.push_back({static_cast<int>(w), c.normal, h});
-      if (s.record[w]) {
+      if (record_[w]) {
         WallContactRecord wr;
         wr.wall = static_cast<int>(w);
         wr.feature = c.feature;
@@ -352,20 +363,21 @@ void Simulation::compute_forces(double kick_dt) {
   const size_t n = particles_.size();
   const size_t nwalls = walls_.size();
   const int nthreads = params_.threads;
+  record_.resize(nwalls);
+  for (size_t w = 0; w < nwalls; ++w)
+    record_[w] = (wear_law_ && walls_[w]->wearable()) || walls_[w]->wants_contact_records();
   // Per-thread scratch lives across steps so its capacity is reused (no allocation per step).
   wall_scratch_.resize(nthreads);
   for (WallScratch& s : wall_scratch_) {
     s.records.clear();
     s.wall_force.assign(nwalls, Vec3::Zero());
-    s.record.resize(nwalls);
-    for (size_t w = 0; w < nwalls; ++w)
-      s.record[w] = (wear_law_ && walls_[w]->wearable()) || walls_[w]->wants_contact_records();
     s.elastic = 0.0;
     s.contacts = 0;
   }
   const ContactParams cp = params_.contact;
-  const ContactConstants kc = contact_constants(cp);
-  const bool always_walls = nwalls > WallCandidates::kTracked || (nwalls > 0 && !cull);
+  // Without the lists every wall is a candidate; walls past the lists' 64 are queried regardless.
+  const uint64_t every_wall = nwalls > 0 ? ~uint64_t(0) : 0;
+  const bool walls_past_lists = nwalls > WallCandidates::kTracked;
   Particles& P = particles_;
   Vec3* __restrict force = P.force.data();
   Vec3* __restrict torque = P.torque.data();
@@ -392,15 +404,12 @@ void Simulation::compute_forces(double kick_dt) {
         const uint32_t k = rpair[q];
         if (touching[k]) { f -= reaction[k]; t += reaction_torque[k]; }
       }
-      const uint64_t candidates = cull ? wall_candidates_.mask(i) : 0;
-      if (candidates != 0 || always_walls || !wall_history_[i].empty())
-        wall_contacts_of(i, always_walls && !cull ? ~uint64_t(0) : candidates, cp, kc, f, t, s);
+      const uint64_t candidates = cull ? wall_candidates_.mask(i) : every_wall;
+      if (candidates != 0 || walls_past_lists || !wall_history_[i].empty())
+        wall_contacts_of(i, candidates, cp, contact_k_, f, t, s);
       force[i] = f;
       torque[i] = t;
-      if (half > 0.0 && !fixed[i]) {
-        vel[i] += (half / mass[i]) * f;
-        omega[i] += (half / inertia[i]) * t;
-      }
+      if (half > 0.0 && !fixed[i]) half_kick(vel[i], omega[i], f, t, mass[i], inertia[i], half);
     }
   }
   size_t wall_contacts = 0;
@@ -454,8 +463,7 @@ void Simulation::step() {
 #pragma omp parallel for schedule(static)
   for (size_t i = 0; i < n; ++i) {
     if (fixed[i]) continue;
-    v[i] += (0.5 * dt / mass[i]) * f[i];
-    w[i] += (0.5 * dt / inertia[i]) * t[i];
+    half_kick(v[i], w[i], f[i], t[i], mass[i], inertia[i], 0.5 * dt);
     x[i] += dt * v[i];
     if (wrap) per.wrap_position(x[i]);
   }

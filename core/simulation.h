@@ -136,11 +136,12 @@ class Simulation {
     std::vector<WallContactState> next;
     std::vector<WallContactRecord> records;  // this thread's records, in particle order
     std::vector<Vec3> wall_force;            // per wall
-    std::vector<uint8_t> record;             // per wall: make contact records
     double elastic = 0.0;
     size_t contacts = 0;
   };
   std::vector<WallScratch> wall_scratch_;
+  std::vector<uint8_t> record_;              // per wall: make contact records this step
+  ContactConstants contact_k_;               // of params_.contact, computed once
   void wall_contacts_of(size_t i, uint64_t candidates, const ContactParams& cp, const ContactConstants& kc, Vec3& f,
                         Vec3& t, WallScratch& s);
 };

@@ -322,12 +322,31 @@ void TriangleGrid::check_range(int t, const Vec3& tlo, const Vec3& thi) const {
   }
 }
 
+TriangleGrid::Range TriangleGrid::registered_range(const TriangleCorners& g, Vec3& lo, Vec3& hi) const {
+  corners_box(g, lo, hi);
+  return range0(lo - Vec3::Constant(pad_), hi + Vec3::Constant(pad_));
+}
+
+template <class Visit>
+bool TriangleGrid::for_each_listing_cell(const Range& R, const TriangleCorners& g, Visit&& visit) const {
+  const bool single = R.count() == 1;
+  for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
+    for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
+      for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
+        const int64_t c[3] = {i, j, k};
+        Vec3 base;
+        double size;
+        frame(0, c, base, size);
+        if (!single && !cell_overlap(g, base, base + Vec3::Constant(size))) continue;
+        if (!visit(i, j, k, c, base, size)) return false;
+      }
+  return true;
+}
+
 void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
   Vec3 tlo, thi;
-  corners_box(g, tlo, thi);
+  const Range R = registered_range(g, tlo, thi);
   check_range(t, tlo, thi);
-  const Range R = range0(tlo - Vec3::Constant(pad_), thi + Vec3::Constant(pad_));
-  const bool single = R.count() == 1;
   if (static_cast<size_t>(t) >= placement_.size()) placement_.resize(static_cast<size_t>(t) + 1);
   Placement& place = placement_[t];
   place.held_lo = tlo;
@@ -338,105 +357,89 @@ void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
     place.hi[a] = static_cast<int32_t>(R.hi[a]);
   }
   const bool recorded = R.count() <= kMoveCells;
-  for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
-    for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
-      for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
-        const int64_t c[3] = {i, j, k};
-        Vec3 base;
-        double size;
-        frame(0, c, base, size);
-        const Vec3 clo = base, chi = base + Vec3::Constant(size);
-        if (!single && !cell_overlap(g, clo, chi)) continue;
-        if (recorded) place.cells |= range_bit(R, i, j, k);
-        int n = find_cell(0, i, j, k);
-        bool fresh = n < 0;
-        if (fresh) n = create(0, i, j, k);
-        Entry e;
-        e.tri = t;
-        quantise_box(tlo, thi, base, size, e.lo, e.hi);
-        nodes_[n].push(e);
-        if (!bulk_) recompute_flat(n, c, geom);
-        for (int a = 0; a < 3; ++a) {
-          nodes_[n].lo[a] = std::min(nodes_[n].lo[a], frac_down(e.lo[a] / kQuant));
-          nodes_[n].hi[a] = std::max(nodes_[n].hi[a], frac_up(e.hi[a] / kQuant));
-        }
-        Vec3 elo, ehi;  // the entry's box as decoded: what every ancestor must contain
-        for (int a = 0; a < 3; ++a) {
-          elo[a] = base[a] + (e.lo[a] / kQuant) * size;
-          ehi[a] = base[a] + (e.hi[a] / kQuant) * size;
-        }
-        root_lo_ = root_lo_.cwiseMin(elo);
-        root_hi_ = root_hi_.cwiseMax(ehi);
-        // Ancestors: create where missing, count new children, grow their boxes.
-        for (int l = 1; l < levels_; ++l) {
-          const int64_t pc[3] = {i >> l, j >> l, k >> l};
-          int p = find_cell(l, pc[0], pc[1], pc[2]);
-          const bool pfresh = p < 0;
-          if (pfresh) p = create(l, pc[0], pc[1], pc[2]);
-          if (fresh) ++nodes_[p].count;
-          if (!pfresh && !fresh) {
-            Vec3 pb, plo, phi;
-            double ps;
-            frame(l, pc, pb, ps);
-            node_box(nodes_[p], pb, ps, plo, phi);
-            if ((plo.array() <= elo.array()).all() && (ehi.array() <= phi.array()).all()) break;
-          }
-          grow_box(p, l, pc, elo, ehi);
-          fresh = pfresh;
-        }
+  for_each_listing_cell(R, g, [&](int64_t i, int64_t j, int64_t k, const int64_t* c, const Vec3& base, double size) {
+    if (recorded) place.cells |= range_bit(R, i, j, k);
+    int n = find_cell(0, i, j, k);
+    bool fresh = n < 0;
+    if (fresh) n = create(0, i, j, k);
+    Entry e;
+    e.tri = t;
+    quantise_box(tlo, thi, base, size, e.lo, e.hi);
+    nodes_[n].push(e);
+    if (!bulk_) recompute_flat(n, c, geom);
+    for (int a = 0; a < 3; ++a) {
+      nodes_[n].lo[a] = std::min(nodes_[n].lo[a], frac_down(e.lo[a] / kQuant));
+      nodes_[n].hi[a] = std::max(nodes_[n].hi[a], frac_up(e.hi[a] / kQuant));
+    }
+    Vec3 elo, ehi;  // the entry's box as decoded: what every ancestor must contain
+    for (int a = 0; a < 3; ++a) {
+      elo[a] = base[a] + (e.lo[a] / kQuant) * size;
+      ehi[a] = base[a] + (e.hi[a] / kQuant) * size;
+    }
+    root_lo_ = root_lo_.cwiseMin(elo);
+    root_hi_ = root_hi_.cwiseMax(ehi);
+    // Ancestors: create where missing, count new children, grow their boxes.
+    for (int l = 1; l < levels_; ++l) {
+      const int64_t pc[3] = {i >> l, j >> l, k >> l};
+      int p = find_cell(l, pc[0], pc[1], pc[2]);
+      const bool pfresh = p < 0;
+      if (pfresh) p = create(l, pc[0], pc[1], pc[2]);
+      if (fresh) ++nodes_[p].count;
+      if (!pfresh && !fresh) {
+        Vec3 pb, plo, phi;
+        double ps;
+        frame(l, pc, pb, ps);
+        node_box(nodes_[p], pb, ps, plo, phi);
+        if ((plo.array() <= elo.array()).all() && (ehi.array() <= phi.array()).all()) break;
       }
+      grow_box(p, l, pc, elo, ehi);
+      fresh = pfresh;
+    }
+    return true;
+  });
 }
 
 void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom) {
   Vec3 tlo, thi;
-  corners_box(g, tlo, thi);
-  // The same cells as insert() chose for this geometry.
-  const Range R = range0(tlo - Vec3::Constant(pad_), thi + Vec3::Constant(pad_));
-  const bool single = R.count() == 1;
-  for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
-    for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
-      for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
-        const int64_t c[3] = {i, j, k};
-        Vec3 base;
-        double size;
-        frame(0, c, base, size);
-        if (!single && !cell_overlap(g, base, base + Vec3::Constant(size))) continue;
-        const int n = find_cell(0, i, j, k);
-        if (n < 0) continue;
-        Node& node = nodes_[n];
-        int at = -1;
-        for (int e = 0; e < node.count && at < 0; ++e)
-          if (node.entry(e).tri == t) at = e;
-        if (at < 0) continue;
-        node.remove_at(at);
-        bool gone = node.count == 0;
-        if (gone) {
-          destroy(0, i, j, k, n);
-        } else {
-          recompute_box(n, 0, c);
-          if (!bulk_) recompute_flat(n, c, geom);
-        }
-        // Ancestors: drop the ones left empty, shrink the others' boxes until one is unchanged.
-        for (int l = 1; l < levels_; ++l) {
-          const int64_t pc[3] = {i >> l, j >> l, k >> l};
-          const int p = find_cell(l, pc[0], pc[1], pc[2]);
-          if (p < 0) break;
-          if (gone && --nodes_[p].count == 0) {
-            destroy(l, pc[0], pc[1], pc[2], p);
-            continue;
-          }
-          gone = false;
-          float before[6];
-          for (int a = 0; a < 3; ++a) {
-            before[a] = nodes_[p].lo[a];
-            before[3 + a] = nodes_[p].hi[a];
-          }
-          recompute_box(p, l, pc);
-          bool same = true;
-          for (int a = 0; a < 3; ++a) same &= before[a] == nodes_[p].lo[a] && before[3 + a] == nodes_[p].hi[a];
-          if (same) break;
-        }
+  const Range R = registered_range(g, tlo, thi);  // the cells insert() chose for this geometry
+  for_each_listing_cell(R, g, [&](int64_t i, int64_t j, int64_t k, const int64_t* c, const Vec3&, double) {
+    const int n = find_cell(0, i, j, k);
+    if (n < 0) return true;
+    Node& node = nodes_[n];
+    int at = -1;
+    for (int e = 0; e < node.count && at < 0; ++e)
+      if (node.entry(e).tri == t) at = e;
+    if (at < 0) return true;
+    node.remove_at(at);
+    bool gone = node.count == 0;
+    if (gone) {
+      destroy(0, i, j, k, n);
+    } else {
+      recompute_box(n, 0, c);
+      if (!bulk_) recompute_flat(n, c, geom);
+    }
+    // Ancestors: drop the ones left empty, shrink the others' boxes until one is unchanged.
+    for (int l = 1; l < levels_; ++l) {
+      const int64_t pc[3] = {i >> l, j >> l, k >> l};
+      const int p = find_cell(l, pc[0], pc[1], pc[2]);
+      if (p < 0) break;
+      if (gone && --nodes_[p].count == 0) {
+        destroy(l, pc[0], pc[1], pc[2], p);
+        continue;
       }
+      gone = false;
+      float before[6];
+      for (int a = 0; a < 3; ++a) {
+        before[a] = nodes_[p].lo[a];
+        before[3 + a] = nodes_[p].hi[a];
+      }
+      recompute_box(p, l, pc);
+      bool same = true;
+      for (int a = 0; a < 3; ++a) same &= before[a] == nodes_[p].lo[a] && before[3 + a] == nodes_[p].hi[a];
+      if (same) break;
+    }
+    return true;
+  });
 }
 
 void TriangleGrid::update_flat(int n, const int64_t c[3], const TriangleCorners& g, Geometry geom) {
@@ -480,24 +483,17 @@ void TriangleGrid::grow_upwards(int n, const int64_t c[3], const uint16_t lo[3],
 }
 
 uint64_t TriangleGrid::cells_of(const Range& R, const TriangleCorners& g) const {
-  if (R.count() == 1) return 1;
   uint64_t cells = 0;
-  for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
-    for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
-      for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
-        const int64_t c[3] = {i, j, k};
-        Vec3 base;
-        double size;
-        frame(0, c, base, size);
-        if (cell_overlap(g, base, base + Vec3::Constant(size))) cells |= range_bit(R, i, j, k);
-      }
+  for_each_listing_cell(R, g, [&](int64_t i, int64_t j, int64_t k, const int64_t*, const Vec3&, double) {
+    cells |= range_bit(R, i, j, k);
+    return true;
+  });
   return cells;
 }
 
 bool TriangleGrid::move(int t, const TriangleCorners& before, const TriangleCorners& after, Geometry geom) {
   Vec3 tlo, thi;
-  corners_box(after, tlo, thi);
-  const Range R = range0(tlo - Vec3::Constant(pad_), thi + Vec3::Constant(pad_));
+  const Range R = registered_range(after, tlo, thi);
   if (static_cast<size_t>(t) >= placement_.size())
     throw std::logic_error("triangle grid: move: triangle " + std::to_string(t) + " is not indexed");
   Placement& place = placement_[t];
@@ -641,9 +637,7 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
     const int t = static_cast<int>(tt);
     const TriangleCorners& g = geom(t);
     Vec3 tlo, thi;
-    corners_box(g, tlo, thi);
-    const Range R = range0(tlo - Vec3::Constant(pad_), thi + Vec3::Constant(pad_));
-    const bool single = R.count() == 1;
+    const Range R = registered_range(g, tlo, thi);
     if (tt >= placement_.size()) return "triangle " + std::to_string(t) + ": no placement record";
     const Placement& place = placement_[t];
     const bool recorded = R.count() <= kMoveCells;
@@ -660,51 +654,51 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
     } else if (place.cells != 0) {
       return "triangle " + std::to_string(t) + ": a placement record for more than kMoveCells cells";
     }
-    for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
-      for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
-        for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
-          const int64_t c[3] = {i, j, k};
-          Vec3 base;
-          double size;
-          frame(0, c, base, size);
-          if (!single && !cell_overlap(g, base, base + Vec3::Constant(size))) continue;
-          ++expected;
-          const int n = find_cell(0, i, j, k);
-          const std::string where = "triangle " + std::to_string(t) + " in cell " + str(i, j, k);
-          if (n < 0) return where + ": the cell does not exist";
-          const Node& node = nodes_[n];
-          int found = 0, at = -1;
-          for (int e = 0; e < node.count; ++e)
-            if (node.entry(e).tri == t) ++found, at = e;
-          if (found != 1) return where + ": listed " + std::to_string(found) + " times";
-          const Entry& en = node.entry(at);
-          // What insert() or move() stores: the placement box clipped to the cell (insert()'s
-          // box for a triangle over more than kMoveCells cells).
-          uint16_t lo[3], hi[3];
-          if (recorded) quantise_box(place.held_lo, place.held_hi, base, size, lo, hi);
-          else quantise_box(tlo, thi, base, size, lo, hi);
-          Vec3 elo, ehi;
-          for (int a = 0; a < 3; ++a) {
-            if (en.lo[a] != lo[a] || en.hi[a] != hi[a]) return where + ": its box is not the placement box";
-            if (node.lo[a] > frac_down(en.lo[a] / kQuant) || node.hi[a] < frac_up(en.hi[a] / kQuant))
-              return where + ": the cell's box does not hold it";
-            elo[a] = base[a] + (en.lo[a] / kQuant) * size;
-            ehi[a] = base[a] + (en.hi[a] / kQuant) * size;
-          }
-          if ((elo.array() < root_lo_.array() - tol).any() || (ehi.array() > root_hi_.array() + tol).any())
-            return where + ": the mesh box does not hold it";
-          for (int l = 1; l < levels_; ++l) {
-            const int64_t pc[3] = {i >> l, j >> l, k >> l};
-            const int p = find_cell(l, pc[0], pc[1], pc[2]);
-            if (p < 0) return where + ": no level-" + std::to_string(l) + " ancestor";
-            Vec3 pb, plo, phi;
-            double ps;
-            frame(l, pc, pb, ps);
-            node_box(nodes_[p], pb, ps, plo, phi);
-            if ((elo.array() < plo.array() - tol).any() || (ehi.array() > phi.array() + tol).any())
-              return where + ": its level-" + std::to_string(l) + " ancestor's box does not hold it";
-          }
-        }
+    std::string error;
+    auto fail = [&](std::string message) {
+      error = std::move(message);
+      return false;  // stops the visit
+    };
+    for_each_listing_cell(R, g, [&](int64_t i, int64_t j, int64_t k, const int64_t*, const Vec3& base, double size) {
+      ++expected;
+      const int n = find_cell(0, i, j, k);
+      const std::string where = "triangle " + std::to_string(t) + " in cell " + str(i, j, k);
+      if (n < 0) return fail(where + ": the cell does not exist");
+      const Node& node = nodes_[n];
+      int found = 0, at = -1;
+      for (int e = 0; e < node.count; ++e)
+        if (node.entry(e).tri == t) ++found, at = e;
+      if (found != 1) return fail(where + ": listed " + std::to_string(found) + " times");
+      const Entry& en = node.entry(at);
+      // What insert() or move() stores: the placement box clipped to the cell (insert()'s
+      // box for a triangle over more than kMoveCells cells).
+      uint16_t lo[3], hi[3];
+      if (recorded) quantise_box(place.held_lo, place.held_hi, base, size, lo, hi);
+      else quantise_box(tlo, thi, base, size, lo, hi);
+      Vec3 elo, ehi;
+      for (int a = 0; a < 3; ++a) {
+        if (en.lo[a] != lo[a] || en.hi[a] != hi[a]) return fail(where + ": its box is not the placement box");
+        if (node.lo[a] > frac_down(en.lo[a] / kQuant) || node.hi[a] < frac_up(en.hi[a] / kQuant))
+          return fail(where + ": the cell's box does not hold it");
+        elo[a] = base[a] + (en.lo[a] / kQuant) * size;
+        ehi[a] = base[a] + (en.hi[a] / kQuant) * size;
+      }
+      if ((elo.array() < root_lo_.array() - tol).any() || (ehi.array() > root_hi_.array() + tol).any())
+        return fail(where + ": the mesh box does not hold it");
+      for (int l = 1; l < levels_; ++l) {
+        const int64_t pc[3] = {i >> l, j >> l, k >> l};
+        const int p = find_cell(l, pc[0], pc[1], pc[2]);
+        if (p < 0) return fail(where + ": no level-" + std::to_string(l) + " ancestor");
+        Vec3 pb, plo, phi;
+        double ps;
+        frame(l, pc, pb, ps);
+        node_box(nodes_[p], pb, ps, plo, phi);
+        if ((elo.array() < plo.array() - tol).any() || (ehi.array() > phi.array() + tol).any())
+          return fail(where + ": its level-" + std::to_string(l) + " ancestor's box does not hold it");
+      }
+      return true;
+    });
+    if (!error.empty()) return error;
   }
   if (entry_count() != expected)
     return std::to_string(entry_count()) + " entries in the cells, " + std::to_string(expected) +

@@ -274,7 +274,15 @@ class TriangleGrid {
     return uint64_t(1) << (((i - R.lo[0]) * (R.hi[1] - R.lo[1] + 1) + (j - R.lo[1])) * (R.hi[2] - R.lo[2] + 1) +
                            (k - R.lo[2]));
   }
-  // The cells of R that insert() registers a triangle with corners g in (R.count() <= kMoveCells).
+  // The one rule for where a triangle is listed (insert, erase, move and audit follow it): its
+  // registered range is the level-0 range of its corner box (returned in lo, hi) padded by pad_;
+  // it is listed in every cell of that range when the range is one cell, else in those it overlaps.
+  Range registered_range(const TriangleCorners& g, Vec3& lo, Vec3& hi) const;
+  // Calls visit(i, j, k, c, base, size) for each cell of R listing a triangle with corners g, in
+  // loop order (c = {i, j, k}; base, size: the inflated cell); stops when visit returns false.
+  template <class Visit>
+  bool for_each_listing_cell(const Range& R, const TriangleCorners& g, Visit&& visit) const;
+  // The cells of R listing a triangle with corners g (R.count() <= kMoveCells), as range bits.
   uint64_t cells_of(const Range& R, const TriangleCorners& g) const;
   // Throws std::length_error when t's box (lo, hi) lies outside the cell keys' range.
   void check_range(int t, const Vec3& lo, const Vec3& hi) const;
