@@ -33,3 +33,23 @@ def test_bench_settle_reports_the_thread_speed_up_with_unit_named_keys(capsys):
         assert figures[key] > 0, key
     assert abs(figures["ratio_2_threads_vs_1"] - figures["particle_steps_per_s_2_threads"]
                / figures["particle_steps_per_s"]) < 1e-12
+
+
+def test_bench_wear_floor_is_the_kuhn_plate_it_says(capsys):
+    # The floors are boxes of cubes, six Kuhn tets each, anchored on their bottom faces: the
+    # element count follows from the element size and the plate's extent and thickness.
+    import json
+
+    import numpy as np
+
+    from tetwear.bench.wear import PLATE_THICKNESS_M, kuhn_plate
+    from tetwear.cli import main
+    nodes, tets, bottom = kuhn_plate(0.0, 0.1, 0.01, PLATE_THICKNESS_M)
+    assert tets.shape == (6 * 10 * 10 * 2, 4) and nodes.shape == (11 * 11 * 3, 3)
+    assert bottom.shape == (2 * 10 * 10, 3)
+    assert np.all(np.abs(nodes[bottom][:, :, 2] + PLATE_THICKNESS_M) < 1e-15)
+    assert main(["bench", "wear", "--particles", "300", "--steps", "5", "--repeats", "1", "--settle-time", "0.002",
+                 "--json"]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    assert [f["element_size_m"] for f in figures["floors"]] == [0.01, 0.005]
+    assert all(f["elements"] > 0 and f["ms_per_step_wear_off"] > 0 for f in figures["floors"])

@@ -14,7 +14,6 @@ grows with the elements removed, not with the mesh size -- shown by the wall's o
 sizes 8x the elements apart."""
 from __future__ import annotations
 
-import itertools
 import time
 
 import numpy as np
@@ -44,27 +43,13 @@ def add_parser(sub) -> None:
 def kuhn_plate(lo: float, hi: float, h: float, thickness: float):
     """The box [lo, hi]^2 x [-thickness, 0] as cubes of edge ~h, six Kuhn tets each: nodes (N,3),
     tets (M,4) int64, bottom faces (F,3) int64 (the anchor: a liner bolted to the machine)."""
+    from ..studies.extreme_meshes import box_tets, faces_on_plane
     n = max(1, round((hi - lo) / h))
     nz = max(1, round(thickness / h))
     hx, hz = (hi - lo) / n, thickness / nz
-    idx = lambda i, j, k: i + (n + 1) * (j + (n + 1) * k)
-    g = np.arange(n + 1)
-    K, J, I = np.meshgrid(np.arange(nz + 1), g, g, indexing="ij")
-    nodes = np.column_stack([lo + hx * I.ravel(), lo + hx * J.ravel(), -thickness + hz * K.ravel()])
-    tets = []
-    for k, j, i in itertools.product(range(nz), range(n), range(n)):
-        for perm in itertools.permutations(range(3)):
-            corner = [i, j, k]
-            t = [idx(*corner)]
-            for axis in perm:
-                corner[axis] += 1
-                t.append(idx(*corner))
-            tets.append(t)
-    tets = np.array(tets, dtype=np.int64)
-    from ..tet_kernels import all_faces
-    f = all_faces(tets)
-    bottom = np.all(np.abs(nodes[f][:, :, 2] + thickness) < 1e-12 * max(1.0, thickness), axis=1)
-    return nodes, tets, np.ascontiguousarray(f[bottom])
+    nodes, tets = box_tets(n, n, nz, (hx, hx, hz), origin=(lo, lo, -thickness))
+    bottom = faces_on_plane(nodes, tets, 2, -thickness)
+    return np.ascontiguousarray(nodes), np.ascontiguousarray(tets), np.ascontiguousarray(bottom)
 
 
 def tet_floor(width: float, h: float, mode: str):

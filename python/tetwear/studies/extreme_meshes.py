@@ -14,13 +14,14 @@ import numpy as np
 from .. import tet_kernels as tk
 
 
-def box_tets(nx: int, ny: int, nz: int, h: float, origin=(0.0, 0.0, 0.0)):
-    """(nodes, tets) of nx x ny x nz cubes of edge h from `origin`. Each cube is split into the
-    six tetrahedra along its 000-111 diagonal (Kuhn/Freudenthal), which conform across cubes;
-    every tet is returned positively oriented."""
+def box_tets(nx: int, ny: int, nz: int, h, origin=(0.0, 0.0, 0.0)):
+    """(nodes, tets) of nx x ny x nz cells of edge h (one number, or one per axis) from `origin`.
+    Each cell is split into the six tetrahedra along its 000-111 diagonal (Kuhn/Freudenthal), which
+    conform across cells; every tet is returned positively oriented."""
     o = np.asarray(origin, float)
+    edge = np.broadcast_to(np.asarray(h, float), (3,))
     k, j, i = np.meshgrid(np.arange(nz + 1), np.arange(ny + 1), np.arange(nx + 1), indexing="ij")
-    nodes = o + h * np.column_stack([i.ravel(), j.ravel(), k.ravel()]).astype(float)
+    nodes = o + edge * np.column_stack([i.ravel(), j.ravel(), k.ravel()]).astype(float)
 
     def node(c):
         return c[..., 0] + (nx + 1) * (c[..., 1] + (ny + 1) * c[..., 2])
