@@ -302,12 +302,7 @@ TEST(TetWall, BreakthroughBooksLostDebris) {
   // A plate one element (one cube) thick: a huge contact debris breaks through; what passes the
   // bottom face found no material.
   BoxMesh m = box_mesh(3, 3, 1);
-  std::vector<Vec3i> rim;
-  for (int axis = 0; axis < 2; ++axis)
-    for (int v : {0, 3}) {
-      auto f = m.faces_on(axis, v);
-      rim.insert(rim.end(), f.begin(), f.end());
-    }
+  const std::vector<Vec3i> rim = m.rim_faces();
   TetWall w(m.nodes, m.tets, rim);
   int tri = -1;
   for (int t : cube_tets(m, 1, 1, 0))
@@ -443,12 +438,7 @@ TEST(TetWall, WithoutAnchorTheLargerPartStays) {
 TEST(TetWall, ThroughHoleReportedWhereItOpens) {
   // 3 x 3 x 1 plate held at its rim; removing the centre cube punches one hole through it.
   BoxMesh m = box_mesh(3, 3, 1);
-  std::vector<Vec3i> rim;
-  for (int axis = 0; axis < 2; ++axis)
-    for (int v : {0, 3}) {
-      auto f = m.faces_on(axis, v);
-      rim.insert(rim.end(), f.begin(), f.end());
-    }
+  const std::vector<Vec3i> rim = m.rim_faces();
   TetWall w(m.nodes, m.tets, rim);
   EXPECT_EQ(w.stats().holes, 0);
   remove_exactly(w, cube_tets(m, 1, 1, 0), 7.0);
@@ -535,12 +525,7 @@ TEST(TetWall, HolesAreTheFirstBettiNumberOfTheSolid) {
   int seeds_with_holes = 0;
   for (int seed : {11, 12, 13, 14}) {
     BoxMesh m = box_mesh(4, 4, 2);
-    std::vector<Vec3i> rim;
-    for (int axis = 0; axis < 2; ++axis)
-      for (int v : {0, 4}) {
-        auto f = m.faces_on(axis, v);
-        rim.insert(rim.end(), f.begin(), f.end());
-      }
+    const std::vector<Vec3i> rim = m.rim_faces();
     TetWall w(m.nodes, m.tets, rim);
     std::mt19937_64 rng(seed);
     std::uniform_real_distribution<double> U(0.0, 1.0);

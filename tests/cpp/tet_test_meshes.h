@@ -30,6 +30,16 @@ struct BoxMesh {
       }
     return out;
   }
+  // Boundary faces on the four side planes x = 0, x = nx, y = 0, y = ny: a plate held at its rim.
+  std::vector<Vec3i> rim_faces() const {
+    std::vector<Vec3i> rim;
+    for (int axis = 0; axis < 2; ++axis)
+      for (int v : {0, axis == 0 ? nx : ny}) {
+        const auto f = faces_on(axis, v);
+        rim.insert(rim.end(), f.begin(), f.end());
+      }
+    return rim;
+  }
 };
 
 // nx x ny x nz cubes of edge h with the corner at `origin`. Tets of odd permutations come out
