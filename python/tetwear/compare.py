@@ -23,7 +23,6 @@ import copy
 import io
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,6 +31,7 @@ import numpy as np
 from . import knobs as kn
 from .errors import InputError, Raw, SceneError
 from .fsutil import atomic_write_text
+from .scene import read_toml
 from .sweep import SCENE_FILE, run_meta
 
 MODELS = ("tet", "surface")
@@ -47,24 +47,13 @@ class CompareSetup:
     until: float | None = None
 
 
-def _load_raw(path) -> tuple[dict, Path]:
-    p = Path(path)
-    try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(path, "file", "an existing scene file (.toml)", Raw("no such file")) from None
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(path, "(syntax)", "valid TOML", Raw(str(e))) from None
-    return raw, p.resolve().parent
-
-
 def prepare(scene_path, out_dir, *, wall: int | None = None, section: str | None = None,
             surface_structured: str | None = None, segments=None, tet_geo=None, solver: str | None = None,
             vtu: bool = False, until: float | None = None) -> CompareSetup:
     """Validates the scene and both models' scenes (nothing is written before all are valid)."""
     from .scene import Scene
     from .sweep import section_info
-    raw, base_dir = _load_raw(scene_path)
+    raw, base_dir = read_toml(scene_path, "scene")
     file = str(scene_path)
     base = Scene(raw, file, base_dir)
     w = kn.wearable_wall(raw, file, wall, "--wall" if wall is not None else "walls")

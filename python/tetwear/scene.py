@@ -33,6 +33,25 @@ def _core():
     return c
 
 
+def read_toml(path, kind: str) -> tuple[dict, Path]:
+    """The table of a TOML file (a scene, a sweep, ...) and its folder, against which its relative
+    paths resolve. Errors name the file and what was wrong with it."""
+    p = Path(path)
+    try:
+        text = p.read_bytes()
+    except FileNotFoundError:
+        raise InputError(path, "file", f"an existing {kind} file (.toml)", Raw("no such file")) from None
+    except OSError as e:
+        raise InputError(path, "file", f"a readable {kind} file", Raw(e.strerror or str(e))) from None
+    try:
+        raw = tomllib.loads(text.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise SceneError(path, "(file)", "UTF-8 text", Raw(str(e))) from None
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(path, "(syntax)", "valid TOML", Raw(str(e))) from None
+    return raw, p.resolve().parent
+
+
 class Scene:
     """A validated scene. `data` holds the normalised tables (defaults filled, paths absolute)."""
 
@@ -45,20 +64,8 @@ class Scene:
     # --- loading -------------------------------------------------------------------------------
     @classmethod
     def from_toml(cls, path) -> "Scene":
-        p = Path(path)
-        try:
-            text = p.read_bytes()
-        except FileNotFoundError:
-            raise InputError(path, "file", "an existing scene file (.toml)", Raw("no such file")) from None
-        except OSError as e:
-            raise InputError(path, "file", "a readable scene file", Raw(e.strerror or str(e))) from None
-        try:
-            raw = tomllib.loads(text.decode("utf-8"))
-        except UnicodeDecodeError as e:
-            raise SceneError(path, "(file)", "UTF-8 text", Raw(str(e))) from None
-        except tomllib.TOMLDecodeError as e:
-            raise SceneError(path, "(syntax)", "valid TOML", Raw(str(e))) from None
-        return cls(raw, str(path), p.resolve().parent)
+        raw, base_dir = read_toml(path, "scene")
+        return cls(raw, str(path), base_dir)
 
     @classmethod
     def from_dict(cls, d: Mapping, source: str = "<dict>", base_dir=None) -> "Scene":

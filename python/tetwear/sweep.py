@@ -36,7 +36,6 @@ import json
 import os
 import re
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -44,6 +43,7 @@ from typing import Any, Mapping
 from . import knobs as kn
 from .errors import InputError, Raw, SceneError
 from .fsutil import atomic_write_text
+from .scene import read_toml
 from .schema import (ABSENT, Boolean, Field, FilePath, Integer, Kind, Number, String, Table, TableList, Where,
                      suggest)
 
@@ -199,14 +199,8 @@ def expand(data: dict) -> list[tuple[dict, str]]:
 def load_sweep(path) -> Sweep:
     """Reads and validates a sweep file and every run's scene; SceneError names the sweep file and
     the key (grid[1].mode) of what is wrong."""
-    p = Path(path)
-    try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(path, "file", "an existing sweep file (.toml)", Raw("no such file")) from None
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(path, "(syntax)", "valid TOML", Raw(str(e))) from None
-    data = SWEEP.check(raw, Where(str(path), "", p.resolve().parent))
+    raw, base_dir = read_toml(path, "sweep")
+    data = SWEEP.check(raw, Where(str(path), "", base_dir))
     base_path = data["base_scene"]
     from .scene import Scene
     base_raw = Scene.from_toml(base_path).raw          # the base scene itself must be valid
