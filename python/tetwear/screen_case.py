@@ -19,6 +19,7 @@ whose clock starts at 0, finds the bars and the chute where they were. Contact h
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -190,3 +191,17 @@ def wear_measures(model) -> dict:
         out["volume_abs_error_m3"] += float(st.get("volume_abs_error_m3", 0.0))
         out["solver_failures"] += int(st.get("solver_failures", 0))
     return out
+
+
+def run_sampled(model, total_steps: int, every_steps: int, sample) -> float:
+    """Steps the model total_steps, calling sample() at the start and after every every_steps
+    (and at the end); returns the wall seconds the stepping took."""
+    sample()
+    t0 = time.perf_counter()
+    done = 0
+    while done < total_steps:
+        n = min(every_steps, total_steps - done)
+        model.run_steps(n)
+        done += n
+        sample()
+    return time.perf_counter() - t0

@@ -23,7 +23,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -48,15 +47,8 @@ def _run(label, model, snap, duration_s, sample_s, overrides, log):
         rows.append({"run": label, "model": model, "wear": "wear.enabled" not in overrides or overrides["wear.enabled"],
                      **f, **w})
 
-    sample()
-    t0 = time.perf_counter()
-    done = 0
-    while done < total:
-        n = min(every, total - done)
-        m.run_steps(n)
-        done += n
-        sample()
-    log(f"  {label}: {total} steps in {time.perf_counter() - t0:.0f} s")
+    wall_s = sc.run_sampled(m, total, every, sample)
+    log(f"  {label}: {total} steps in {wall_s:.0f} s")
     return m, rows
 
 

@@ -79,19 +79,13 @@ def run_one(model: str, coefficient: float, acceleration: float, snap, duration_
     total = max(1, int(round(duration_s / dt)))
     every = max(1, int(round(sample_s / dt)))
 
-    def sample():
-        return {"model": model, "acceleration": acceleration, "coefficient": coefficient,
-                **sc.flow_measures(m), **sc.wear_measures(m)}
+    rows = []
 
-    rows = [sample()]
-    t0 = time.perf_counter()
-    done = 0
-    while done < total:
-        n = min(every, total - done)
-        m.run_steps(n)
-        done += n
-        rows.append(sample())
-    wall_s = time.perf_counter() - t0
+    def sample():
+        rows.append({"model": model, "acceleration": acceleration, "coefficient": coefficient,
+                     **sc.flow_measures(m), **sc.wear_measures(m)})
+
+    wall_s = sc.run_sampled(m, total, every, sample)
     bins = [0] * ((total + bin_steps - 1) // bin_steps)
     for i in sc.BAR_WALLS:
         f = getattr(m.walls[i], "failures", None)
