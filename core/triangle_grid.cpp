@@ -322,14 +322,22 @@ void TriangleGrid::check_range(int t, const Vec3& tlo, const Vec3& thi) const {
   }
 }
 
-TriangleGrid::Range TriangleGrid::registered_range(const TriangleCorners& g, Vec3& lo, Vec3& hi) const {
+double TriangleGrid::listing_slack(const TriangleCorners& g) const {
+  // Triangles in an axis plane may make flat cells, whose flags must stay exact: no slack.
+  return in_axis_plane(g) ? 0.0 : kMoveSlack * h_;
+}
+
+TriangleGrid::Range TriangleGrid::registered_range(const TriangleCorners& g, Vec3& lo, Vec3& hi, double& slack) const {
   corners_box(g, lo, hi);
-  return range0(lo - Vec3::Constant(pad_), hi + Vec3::Constant(pad_));
+  slack = listing_slack(g);
+  const Vec3 grow = Vec3::Constant(pad_ + slack);
+  return range0(lo - grow, hi + grow);
 }
 
 template <class Visit>
-bool TriangleGrid::for_each_listing_cell(const Range& R, const TriangleCorners& g, Visit&& visit) const {
+bool TriangleGrid::for_each_listing_cell(const Range& R, const TriangleCorners& g, double slack, Visit&& visit) const {
   const bool single = R.count() == 1;
+  const Vec3 grow = Vec3::Constant(slack);
   for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
     for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
       for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
@@ -337,34 +345,63 @@ bool TriangleGrid::for_each_listing_cell(const Range& R, const TriangleCorners& 
         Vec3 base;
         double size;
         frame(0, c, base, size);
-        if (!single && !cell_overlap(g, base, base + Vec3::Constant(size))) continue;
+        if (!single && !cell_overlap(g, base - grow, base + Vec3::Constant(size) + grow)) continue;
         if (!visit(i, j, k, c, base, size)) return false;
       }
   return true;
 }
 
+template <class Visit>
+void TriangleGrid::for_each_registered_cell(int t, const TriangleCorners& g, Visit&& visit) const {
+  const Placement* place = static_cast<size_t>(t) < placement_.size() ? &placement_[t] : nullptr;
+  if (place && place->cells != 0) {
+    Range R;
+    for (int a = 0; a < 3; ++a) R.lo[a] = place->lo[a], R.hi[a] = place->hi[a];
+    for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
+      for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
+        for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k)
+          if (place->cells & range_bit(R, i, j, k)) {
+            const int64_t c[3] = {i, j, k};
+            visit(i, j, k, c);
+          }
+    return;
+  }
+  Vec3 tlo, thi;
+  double slack;
+  const Range R = registered_range(g, tlo, thi, slack);
+  for_each_listing_cell(R, g, slack, [&](int64_t i, int64_t j, int64_t k, const int64_t* c, const Vec3&, double) {
+    visit(i, j, k, c);
+    return true;
+  });
+}
+
 void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
   Vec3 tlo, thi;
-  const Range R = registered_range(g, tlo, thi);
-  check_range(t, tlo, thi);
+  double slack;
+  const Range R = registered_range(g, tlo, thi, slack);
+  check_range(t, tlo - Vec3::Constant(slack), thi + Vec3::Constant(slack));
   if (static_cast<size_t>(t) >= placement_.size()) placement_.resize(static_cast<size_t>(t) + 1);
   Placement& place = placement_[t];
-  place.held_lo = tlo;
-  place.held_hi = thi;
+  place.held_lo = tlo - Vec3::Constant(slack);
+  place.held_hi = thi + Vec3::Constant(slack);
   place.cells = 0;
+  // Only a recorded range can skip moves: erase() of a triangle over more cells lists its cells
+  // from its corners, which must then be those it was registered with.
+  place.slack = R.count() <= kMoveCells ? slack : 0.0;
+  place.travel = 0.0;
   for (int a = 0; a < 3; ++a) {
     place.lo[a] = static_cast<int32_t>(R.lo[a]);
     place.hi[a] = static_cast<int32_t>(R.hi[a]);
   }
   const bool recorded = R.count() <= kMoveCells;
-  for_each_listing_cell(R, g, [&](int64_t i, int64_t j, int64_t k, const int64_t* c, const Vec3& base, double size) {
+  for_each_listing_cell(R, g, slack, [&](int64_t i, int64_t j, int64_t k, const int64_t* c, const Vec3& base, double size) {
     if (recorded) place.cells |= range_bit(R, i, j, k);
     int n = find_cell(0, i, j, k);
     bool fresh = n < 0;
     if (fresh) n = create(0, i, j, k);
     Entry e;
     e.tri = t;
-    quantise_box(tlo, thi, base, size, e.lo, e.hi);
+    quantise_box(place.held_lo, place.held_hi, base, size, e.lo, e.hi);
     nodes_[n].push(e);
     if (!bulk_) recompute_flat(n, c, geom);
     for (int a = 0; a < 3; ++a) {
@@ -400,16 +437,14 @@ void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
 }
 
 void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom) {
-  Vec3 tlo, thi;
-  const Range R = registered_range(g, tlo, thi);  // the cells insert() chose for this geometry
-  for_each_listing_cell(R, g, [&](int64_t i, int64_t j, int64_t k, const int64_t* c, const Vec3&, double) {
+  for_each_registered_cell(t, g, [&](int64_t i, int64_t j, int64_t k, const int64_t* c) {
     const int n = find_cell(0, i, j, k);
-    if (n < 0) return true;
+    if (n < 0) return;
     Node& node = nodes_[n];
     int at = -1;
     for (int e = 0; e < node.count && at < 0; ++e)
       if (node.entry(e).tri == t) at = e;
-    if (at < 0) return true;
+    if (at < 0) return;
     node.remove_at(at);
     bool gone = node.count == 0;
     if (gone) {
@@ -438,8 +473,8 @@ void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom) {
       for (int a = 0; a < 3; ++a) same &= before[a] == nodes_[p].lo[a] && before[3 + a] == nodes_[p].hi[a];
       if (same) break;
     }
-    return true;
   });
+  if (static_cast<size_t>(t) < placement_.size()) placement_[t] = Placement{};
 }
 
 void TriangleGrid::update_flat(int n, const int64_t c[3], const TriangleCorners& g, Geometry geom) {
@@ -482,9 +517,9 @@ void TriangleGrid::grow_upwards(int n, const int64_t c[3], const uint16_t lo[3],
   }
 }
 
-uint64_t TriangleGrid::cells_of(const Range& R, const TriangleCorners& g) const {
+uint64_t TriangleGrid::cells_of(const Range& R, const TriangleCorners& g, double slack) const {
   uint64_t cells = 0;
-  for_each_listing_cell(R, g, [&](int64_t i, int64_t j, int64_t k, const int64_t*, const Vec3&, double) {
+  for_each_listing_cell(R, g, slack, [&](int64_t i, int64_t j, int64_t k, const int64_t*, const Vec3&, double) {
     cells |= range_bit(R, i, j, k);
     return true;
   });
@@ -492,37 +527,43 @@ uint64_t TriangleGrid::cells_of(const Range& R, const TriangleCorners& g) const 
 }
 
 bool TriangleGrid::move(int t, const TriangleCorners& before, const TriangleCorners& after, Geometry geom) {
-  Vec3 tlo, thi;
-  const Range R = registered_range(after, tlo, thi);
   if (static_cast<size_t>(t) >= placement_.size())
     throw std::logic_error("triangle grid: move: triangle " + std::to_string(t) + " is not indexed");
   Placement& place = placement_[t];
+  // Within the slack (a registered slack implies that t was in no axis plane and its range is
+  // recorded; `after` must be in none either, or its cells might become flat).
+  if (place.slack > 0.0 && !in_axis_plane(after)) {
+    const double step = std::max({(after.a - before.a).cwiseAbs().maxCoeff(), (after.b - before.b).cwiseAbs().maxCoeff(),
+                                  (after.c - before.c).cwiseAbs().maxCoeff()});
+    if (place.travel + step < place.slack) {
+      place.travel += step;
+      ++moves_unchanged_;
+      return true;
+    }
+  }
+  Vec3 tlo, thi;
+  double slack;
+  const Range R = registered_range(after, tlo, thi, slack);
   // The same cells as recorded? (The same range, then the same overlapped cells in it.) Equal
   // ranges also keep t within the cell keys' range, which insert() checked for the recorded one.
   bool same = place.cells != 0;
   for (int a = 0; a < 3 && same; ++a) same = place.lo[a] == R.lo[a] && place.hi[a] == R.hi[a];
-  if (same) same = cells_of(R, after) == place.cells;
+  if (same) same = cells_of(R, after, slack) == place.cells;
   if (!same) {  // t changes cells: re-bin it
     erase(t, before, geom);
     insert(t, after, geom);
     ++moves_rebinned_;
     return false;
   }
-  // A triangle in no axis plane, before and after, leaves every flat flag as it is: its cells
-  // were not flat (update_flat and recompute_flat saw it there) and cannot become flat.
+  // Registered again in place. A triangle in no axis plane, before and after, leaves every flat
+  // flag as it is: its cells were not flat (update_flat and recompute_flat saw it there) and cannot
+  // become flat.
   const bool flat_unaffected = !in_axis_plane(before) && !in_axis_plane(after);
-  // Unchanged while the recorded box holds t and is not more than twice the margin larger (a
-  // triangle that shrank gets tighter boxes).
-  const double loose = 2.0 * kMoveMargin * h_;
-  if (flat_unaffected && (place.held_lo.array() <= tlo.array()).all() && (thi.array() <= place.held_hi.array()).all() &&
-      (tlo.array() - loose <= place.held_lo.array()).all() && (place.held_hi.array() <= thi.array() + loose).all()) {
-    ++moves_unchanged_;
-    return true;
-  }
   ++moves_in_place_;
-  const Vec3 margin = Vec3::Constant(kMoveMargin * h_);
-  place.held_lo = tlo - margin;
-  place.held_hi = thi + margin;
+  place.held_lo = tlo - Vec3::Constant(slack);
+  place.held_hi = thi + Vec3::Constant(slack);
+  place.slack = slack;
+  place.travel = 0.0;
   for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
     for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
       for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
@@ -626,41 +667,71 @@ size_t TriangleGrid::entry_count() const {
 
 std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live) const {
   const double tol = 1e-9 * h_;
-  using Array3 = Eigen::Array3d;
   auto str = [](int64_t i, int64_t j, int64_t k) {
     return "(" + std::to_string(i) + ", " + std::to_string(j) + ", " + std::to_string(k) + ")";
   };
-  // Every live triangle in exactly the cells insert() chooses, with the box of its placement record.
+  // Every live triangle in exactly the cells of its placement record (see the header), with the box
+  // of that record.
   size_t expected = 0;
   for (size_t tt = 0; tt < live.size(); ++tt) {
     if (!live[tt]) continue;
     const int t = static_cast<int>(tt);
     const TriangleCorners& g = geom(t);
-    Vec3 tlo, thi;
-    const Range R = registered_range(g, tlo, thi);
     if (tt >= placement_.size()) return "triangle " + std::to_string(t) + ": no placement record";
     const Placement& place = placement_[t];
-    const bool recorded = R.count() <= kMoveCells;
-    const Array3 loose = Array3::Constant(2.0 * kMoveMargin * h_ + tol);
-    if (recorded) {
-      for (int a = 0; a < 3; ++a)
-        if (place.lo[a] != R.lo[a] || place.hi[a] != R.hi[a])
-          return "triangle " + std::to_string(t) + ": its placement record has another cell range";
-      if (place.cells != cells_of(R, g)) return "triangle " + std::to_string(t) + ": its placement record has other cells";
-      if ((place.held_lo.array() > tlo.array()).any() || (place.held_hi.array() < thi.array()).any())
-        return "triangle " + std::to_string(t) + ": its placement record's box does not hold it";
-      if ((place.held_lo.array() < tlo.array() - loose).any() || (place.held_hi.array() > thi.array() + loose).any())
-        return "triangle " + std::to_string(t) + ": its placement record's box is far larger than it";
-    } else if (place.cells != 0) {
-      return "triangle " + std::to_string(t) + ": a placement record for more than kMoveCells cells";
+    const std::string who = "triangle " + std::to_string(t);
+    Vec3 tlo, thi;
+    double slack;
+    const Range R = registered_range(g, tlo, thi, slack);  // what insert() would choose now
+    Vec3 held_lo, held_hi;  // the box its entries hold
+    if (place.cells == 0) {
+      if (R.count() <= kMoveCells) return who + ": its placement record names no cells";
+      if (place.slack != 0.0 || place.travel != 0.0) return who + ": a slack for a triangle over more than kMoveCells cells";
+      held_lo = tlo - Vec3::Constant(slack);
+      held_hi = thi + Vec3::Constant(slack);
+    } else {
+      if (place.slack != 0.0 && place.slack != kMoveSlack * h_) return who + ": its slack is neither 0 nor kMoveSlack";
+      if (place.slack > 0.0 && slack == 0.0) return who + ": a slack while in an axis plane";
+      if (!(place.travel >= 0.0 && place.travel <= place.slack)) return who + ": it has travelled beyond its slack";
+      const double reach = place.slack + place.travel;
+      if ((place.held_lo.array() > tlo.array() + tol).any() || (place.held_hi.array() < thi.array() - tol).any())
+        return who + ": its placement record's box does not hold it";
+      if ((place.held_lo.array() < tlo.array() - reach - tol).any() ||
+          (place.held_hi.array() > thi.array() + reach + tol).any())
+        return who + ": its placement record's box is larger than its slack and travel explain";
+      held_lo = place.held_lo;
+      held_hi = place.held_hi;
+      Range P;
+      for (int a = 0; a < 3; ++a) P.lo[a] = place.lo[a], P.hi[a] = place.hi[a];
+      if (place.travel == 0.0) {  // where it was registered: exactly insert()'s choice
+        for (int a = 0; a < 3; ++a)
+          if (P.lo[a] != R.lo[a] || P.hi[a] != R.hi[a]) return who + ": its placement record has another cell range";
+        if (place.cells != cells_of(R, g, slack)) return who + ": its placement record has other cells";
+      } else {  // moved within its slack: every cell it overlaps, none beyond its slack plus travel
+        Vec3 lo0, hi0;
+        corners_box(g, lo0, hi0);
+        const Range R0 = range0(lo0 - Vec3::Constant(pad_), hi0 + Vec3::Constant(pad_));
+        bool covered = true;
+        for_each_listing_cell(R0, g, 0.0, [&](int64_t i, int64_t j, int64_t k, const int64_t*, const Vec3&, double) {
+          covered = i >= P.lo[0] && i <= P.hi[0] && j >= P.lo[1] && j <= P.hi[1] && k >= P.lo[2] && k <= P.hi[2] &&
+                    (place.cells & range_bit(P, i, j, k));
+          return covered;
+        });
+        if (!covered) return who + ": a cell it overlaps does not list it";
+        const uint64_t near = cells_of(P, g, reach + tol);
+        if ((place.cells & ~near) != 0) return who + ": listed in a cell farther than its slack and travel";
+      }
     }
     std::string error;
     auto fail = [&](std::string message) {
-      error = std::move(message);
-      return false;  // stops the visit
+      error = std::move(message);  // later cells are skipped
     };
-    for_each_listing_cell(R, g, [&](int64_t i, int64_t j, int64_t k, const int64_t*, const Vec3& base, double size) {
+    for_each_registered_cell(t, g, [&](int64_t i, int64_t j, int64_t k, const int64_t* c) {
+      if (!error.empty()) return;
       ++expected;
+      Vec3 base;
+      double size;
+      frame(0, c, base, size);
       const int n = find_cell(0, i, j, k);
       const std::string where = "triangle " + std::to_string(t) + " in cell " + str(i, j, k);
       if (n < 0) return fail(where + ": the cell does not exist");
@@ -670,11 +741,9 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
         if (node.entry(e).tri == t) ++found, at = e;
       if (found != 1) return fail(where + ": listed " + std::to_string(found) + " times");
       const Entry& en = node.entry(at);
-      // What insert() or move() stores: the placement box clipped to the cell (insert()'s
-      // box for a triangle over more than kMoveCells cells).
+      // What insert() or move() stores: the held box clipped to the cell.
       uint16_t lo[3], hi[3];
-      if (recorded) quantise_box(place.held_lo, place.held_hi, base, size, lo, hi);
-      else quantise_box(tlo, thi, base, size, lo, hi);
+      quantise_box(held_lo, held_hi, base, size, lo, hi);
       Vec3 elo, ehi;
       for (int a = 0; a < 3; ++a) {
         if (en.lo[a] != lo[a] || en.hi[a] != hi[a]) return fail(where + ": its box is not the placement box");
@@ -696,7 +765,6 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
         if ((elo.array() < plo.array() - tol).any() || (ehi.array() > phi.array() + tol).any())
           return fail(where + ": its level-" + std::to_string(l) + " ancestor's box does not hold it");
       }
-      return true;
     });
     if (!error.empty()) return error;
   }

@@ -58,18 +58,21 @@ class TriangleGrid {
   // Removes t; g must be the geometry it was inserted with (geom: the others' current corners).
   void erase(int t, const TriangleCorners& g, Geometry geom);
   // Gives t, inserted with corners `before`, the corners `after` (geom: every triangle's current
-  // corners, t's being `after`). Wear moves vertices by nanometres every step, so the common cases
-  // are cheap:
-  //  - `after` overlaps the same level-0 cells, its box lies inside the box t's entries already
-  //    hold, and neither corner set lies in an axis-aligned plane (so none of its cells is or
-  //    becomes flat): nothing in the index changes; t's own placement record is the only memory read;
-  //  - the same cells otherwise: t's entries get the box of `after` grown by kMoveMargin cells (so
-  //    that the next moves are of the first kind), and the content boxes of its cells, their
-  //    ancestors and the mesh grow where they no longer hold it. Boxes never shrink here (a box
-  //    larger than its content only lets queries visit a few more triangles, which the exact tests
-  //    reject; erase() recomputes them exactly);
+  // corners, t's being `after`). Wear moves vertices by nanometres every step, so the common case
+  // must cost next to nothing. A triangle in no axis-aligned plane is registered with a slack of
+  // kMoveSlack cells: it is listed in every cell within that distance of it, and its entries hold
+  // its box grown by it. While its corners have travelled (summed over moves, largest coordinate)
+  // less than the slack since it was registered, every point of it lies within the slack of where
+  // it was, so it is still listed wherever it overlaps and its entries still hold it:
+  //  - within the slack: nothing in the index changes; t's placement record is the only memory read
+  //    and written (one subtraction per corner coordinate);
+  //  - beyond it, the same cells: t is registered again in place (new entry boxes; the content
+  //    boxes of its cells, their ancestors and the mesh grow where they no longer hold it; boxes
+  //    never shrink here: a box larger than its content only lets queries visit a few more
+  //    triangles, which the exact tests reject; erase() recomputes them exactly);
   //  - other cells: t is erased and inserted.
-  // Flat flags stay exact in all cases. Returns false when t was re-inserted.
+  // Triangles in an axis plane (floors and box walls: they make flat cells) have no slack and are
+  // registered again at every move, so flat flags stay exact. Returns false when t was re-inserted.
   bool move(int t, const TriangleCorners& before, const TriangleCorners& after, Geometry geom);
   // Starts loading what move(t, ...) reads first (callers moving many triangles prefetch ahead).
   void prefetch_placement(int t) const {
@@ -132,9 +135,11 @@ class TriangleGrid {
   size_t moves_in_place() const { return moves_in_place_; }
   size_t moves_rebinned() const { return moves_rebinned_; }
   // Checks the whole index against the corners of the live triangles (live[t] != 0; geom: their
-  // corners): each is listed exactly in the cells insert() would choose; its placement record names
-  // those cells and a box that holds the triangle, at most twice kMoveMargin larger; its entries
-  // store that box (clipped and quantised as insert() does); content boxes hold their entries, and
+  // corners): each is listed exactly in the cells its placement record names, which are what
+  // insert() would choose for it when it has not travelled since it was registered, and otherwise
+  // include every cell it overlaps and none farther than its slack plus its travel; its record's
+  // box holds it and is at most its slack plus travel larger; its entries store that box (clipped
+  // and quantised as insert() does); content boxes hold their entries, and
   // ancestors and the mesh box their descendants' entries (to 1e-9 cell sizes, far inside the
   // queries' slack); every flat flag is what recompute_flat() gives. Returns "" or the first
   // inconsistency. O(index); for tests.
@@ -185,10 +190,11 @@ class TriangleGrid {
   static constexpr int64_t kOffset = int64_t(1) << (kBits - 1);
   static constexpr int64_t kDirect = 16;                // look up level-0 cells directly up to this many
   static constexpr double kQuant = 65535.0;
-  // move(): triangles over more level-0 cells than this are always re-inserted; entry boxes written
-  // in place are grown by this fraction of a cell (8 um for 8 mm cells: thousands of wear steps).
+  // move(): triangles over more level-0 cells than this are always re-inserted (and have no
+  // slack); the others, unless in an axis plane, are registered with this slack, as a fraction of
+  // a cell (8 um for 8 mm cells: the wear of thousands of steps at a realistic wear rate).
   static constexpr int kMoveCells = 64;
-  static constexpr double kMoveMargin = 1.0 / 1024.0;
+  static constexpr double kMoveSlack = 1.0 / 1024.0;
 
   static uint64_t key(int level, int64_t i, int64_t j, int64_t k) {
     return (uint64_t(level) << (3 * kBits)) | (uint64_t(i + kOffset) << (2 * kBits)) |
@@ -269,21 +275,33 @@ class TriangleGrid {
     Vec3 held_lo, held_hi;  // every entry of t holds this box clipped to its cell
     int32_t lo[3], hi[3];   // the level-0 range of t's padded corner box
     uint64_t cells = 0;     // the cells of that range listing t, as bits in loop order; 0: none
-  };                        // recorded (range over kMoveCells cells)
+                            // recorded (range over kMoveCells cells)
+    double slack = 0.0;     // m: t was registered grown by this (0 or kMoveSlack cells)
+    double travel = 0.0;    // m: summed largest corner-coordinate moves since then (< slack)
+  };
   static uint64_t range_bit(const Range& R, int64_t i, int64_t j, int64_t k) {
     return uint64_t(1) << (((i - R.lo[0]) * (R.hi[1] - R.lo[1] + 1) + (j - R.lo[1])) * (R.hi[2] - R.lo[2] + 1) +
                            (k - R.lo[2]));
   }
-  // The one rule for where a triangle is listed (insert, erase, move and audit follow it): its
-  // registered range is the level-0 range of its corner box (returned in lo, hi) padded by pad_;
-  // it is listed in every cell of that range when the range is one cell, else in those it overlaps.
-  Range registered_range(const TriangleCorners& g, Vec3& lo, Vec3& hi) const;
-  // Calls visit(i, j, k, c, base, size) for each cell of R listing a triangle with corners g, in
-  // loop order (c = {i, j, k}; base, size: the inflated cell); stops when visit returns false.
+  // The one rule for where a triangle is listed (insert, erase, move and audit follow it): grown by
+  // its slack (listing_slack), its registered range is the level-0 range of its corner box
+  // (returned in lo, hi, not grown) padded by pad_ + slack; it is listed in every cell of that range
+  // when the range is one cell, else in those it overlaps grown by the slack.
+  double listing_slack(const TriangleCorners& g) const;
+  Range registered_range(const TriangleCorners& g, Vec3& lo, Vec3& hi, double& slack) const;
+  // Calls visit(i, j, k, c, base, size) for each cell of R listing a triangle with corners g grown
+  // by slack, in loop order (c = {i, j, k}; base, size: the inflated cell); stops when visit returns
+  // false.
   template <class Visit>
-  bool for_each_listing_cell(const Range& R, const TriangleCorners& g, Visit&& visit) const;
-  // The cells of R listing a triangle with corners g (R.count() <= kMoveCells), as range bits.
-  uint64_t cells_of(const Range& R, const TriangleCorners& g) const;
+  bool for_each_listing_cell(const Range& R, const TriangleCorners& g, double slack, Visit&& visit) const;
+  // The cells of R listing a triangle with corners g grown by slack (R.count() <= kMoveCells), as
+  // range bits.
+  uint64_t cells_of(const Range& R, const TriangleCorners& g, double slack) const;
+  // Calls visit(i, j, k, c) for each cell that lists t now: those of its placement record, or, for
+  // a triangle over more than kMoveCells cells (registered again at every move), those of its
+  // corners g by the rule above.
+  template <class Visit>
+  void for_each_registered_cell(int t, const TriangleCorners& g, Visit&& visit) const;
   // Throws std::length_error when t's box (lo, hi) lies outside the cell keys' range.
   void check_range(int t, const Vec3& lo, const Vec3& hi) const;
   // Grows the content boxes of level-0 cell n (coordinates c) and of its ancestors, and the mesh
