@@ -79,13 +79,17 @@ struct TetFragmentEvent {
   int64_t elements = 0;
   Vec3 centroid = Vec3::Zero();  // volume-weighted, body frame
 };
+static_assert(sizeof(TetFragmentEvent) == 4 * 8 + 24, "TetFragmentEvent is written as raw bytes: keep it padding-free");
 
 struct TetHoleEvent {
   double time_s = 0.0;
   Vec3 position = Vec3::Zero();  // centroid of the removed tets that opened it, body frame
   int holes_after = 0;
+  int32_t unused = 0;            // explicit padding: checkpoints write the events as raw bytes, and
+                                 // implicit padding would carry whatever the memory held there
   int64_t elements = 0;          // removed tets in the cluster that opened it
 };
+static_assert(sizeof(TetHoleEvent) == 8 + 24 + 4 + 4 + 8, "TetHoleEvent is written as raw bytes: keep it padding-free");
 
 struct TetWallStats {
   double total_debris_m3 = 0, removed_volume_m3 = 0, held_debris_m3 = 0, lost_debris_m3 = 0;
@@ -227,6 +231,7 @@ class TetWall : public Wall {
     int a, b;       // labels, a < b
     int64_t nodes;  // nodes where both have live tets
   };
+  static_assert(sizeof(Touch) == 16, "Touch is written as raw bytes: keep it padding-free");
   std::vector<Touch> touches_;              // sorted by (a, b); usually empty
   int64_t chi_v_ = 0, chi_e_ = 0, chi_f_ = 0, chi_t_ = 0;
   int64_t components_ = 0, holes_ = 0;
