@@ -63,15 +63,12 @@ SolveReport ThesisSolver::solve(const SweptMesh& mesh, const std::vector<int>& m
     every.resize(mesh.vertices.size());
     for (size_t i = 0; i < every.size(); ++i) every[i] = static_cast<int>(i);
   }
-  const std::vector<int>& visit = p_.loop_all_vertices ? every : moved;
+  sweep_.prepare(mesh.vertices, mesh.triangles, mesh.adjacency, p_.loop_all_vertices ? every : moved,
+                 mesh.connectivity_id);
   double volume = 0.0, swept_signed = 0.0;
   for (;;) {
-    // The signed report of the field is computed in the same pass: only the last one is kept, the
-    // field the loop ends with (it is not rescaled after its evaluation). It equals the separate
-    // summed-tetrahedra pass to rounding, < 1e-12 relative (see swept_volume.h), and costs no
-    // extra visit of the triangles.
-    volume = swept_volume_abs_thesis(mesh.vertices, mesh.triangles, mesh.adjacency, displacement, visit,
-                                     swept_signed, &r.triangles_visited);
+    volume = sweep_.abs_volume(displacement);
+    r.triangles_visited += sweep_.tetrahedra();
     ++r.evaluations;
     if (!(volume > 0.0) || !std::isfinite(volume)) {
       // The thesis would multiply by target / 0 here; moving nothing is the only finite answer.
@@ -79,7 +76,6 @@ SolveReport ThesisSolver::solve(const SweptMesh& mesh, const std::vector<int>& m
       scale_field(moved, displacement, 0.0);
       r.scale = 0.0;
       volume = 0.0;
-      swept_signed = 0.0;  // the zero field sweeps nothing
       break;
     }
     const double ratio = target_m3 / volume;
@@ -96,6 +92,10 @@ SolveReport ThesisSolver::solve(const SweptMesh& mesh, const std::vector<int>& m
     r.scale *= ratio;
     ++r.rescalings;
   }
+  // The signed report of the field the loop ends with, over the same tetrahedra (it equals the
+  // summed-triangle pass to rounding, < 1e-12 relative, see swept_volume.h); the zero field of a
+  // failed solve sweeps nothing.
+  if (r.status != SolveStatus::no_solution) swept_signed = sweep_.signed_volume(displacement);
   r.matched_m3 = volume;
   r.swept_signed_m3 = swept_signed;
   return r;

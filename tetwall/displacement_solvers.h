@@ -24,6 +24,10 @@ struct SweptMesh {
   const std::vector<Vec3>& vertices;
   const std::vector<Vec3i>& triangles;
   const VertexTriangles& adjacency;
+  // Non-zero: a promise that every mesh passed with this id has these triangles and adjacency (a
+  // wall of fixed connectivity), so a solver may reuse what it derived from them for the same moved
+  // set. 0: no promise.
+  uint64_t connectivity_id = 0;
 };
 
 enum class SolveStatus {
@@ -87,7 +91,7 @@ class ThesisSolver final : public DisplacementSolver {
  public:
   explicit ThesisSolver(ThesisSolverParams p = {});
   std::string name() const override { return "thesis"; }
-  // The signed report comes out of the last evaluation's pass (swept_volume_abs_thesis's signed_m3).
+  // The signed report is summed over the thesis's own tetrahedra (ThesisSweep::signed_volume).
   bool uses_incident_triangles() const override { return false; }
   using DisplacementSolver::solve;
   SolveReport solve(const SweptMesh& mesh, const std::vector<int>& moved, const std::vector<int>& incident,
@@ -96,6 +100,9 @@ class ThesisSolver final : public DisplacementSolver {
 
  private:
   ThesisSolverParams p_;
+  // The tetrahedra of the solve in progress (buffers kept between solves: a wall updating every
+  // step allocates nothing). A solver serves one solve at a time; every wall owns its own.
+  mutable ThesisSweep sweep_;
 };
 
 struct ExactSolverParams {

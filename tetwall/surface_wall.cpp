@@ -1,6 +1,7 @@
 #include "surface_wall.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <numeric>
@@ -50,6 +51,9 @@ Vec3 closest_point_weights(const Vec3& p, const Vec3& a, const Vec3& b, const Ve
 
 SurfaceWall::SurfaceWall(std::vector<Vec3> vertices, std::vector<Vec3i> triangles, SurfaceWallParams params)
     : params_(std::move(params)) {
+  // The connectivity never changes, so a solver may keep what it derived from it between updates.
+  static std::atomic<uint64_t> walls_made{0};
+  connectivity_id_ = ++walls_made;
   if (params_.update_interval_steps < 1)
     throw std::invalid_argument("surface wall: update_interval_steps must be >= 1, got " +
                                 std::to_string(params_.update_interval_steps));
@@ -236,7 +240,7 @@ void SurfaceWall::update(double t, int64_t step) {
     incident_triangles(adjacency_, moved, triangle_mark_, incident_);
   else
     incident_.clear();
-  const SweptMesh sm{mesh_.vertices(), triangles_, adjacency_};
+  const SweptMesh sm{mesh_.vertices(), triangles_, adjacency_, connectivity_id_};
   last_report_ = solver_->solve(sm, moved, incident_, scratch_, target);
   const SolveReport& rep = last_report_;
 

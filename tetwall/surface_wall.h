@@ -125,6 +125,7 @@ class SurfaceWall final : public Wall {
   std::vector<Vec3> original_;            // positions at construction
   std::vector<Vec3> vertex_normal0_;      // original unit vertex normals
   VertexTriangles adjacency_;
+  uint64_t connectivity_id_;              // unique per wall (SweptMesh::connectivity_id)
 
   std::vector<std::pair<int, int>> pairs_;
   std::vector<int> group_of_;             // vertex -> companion group id, -1 when none

@@ -177,31 +177,68 @@ double swept_volume_abs_thesis(const std::vector<Vec3>& vertices, const std::vec
   return total;
 }
 
-double swept_volume_abs_thesis(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,
-                               const VertexTriangles& adjacency, const std::vector<Vec3>& displacement,
-                               const std::vector<int>& moved, double& signed_m3, int64_t* triangles_visited) {
-  // The abs sum is the loop above term for term (same expressions, same order). The signed term of
-  // the tetrahedron is triangle_swept_signed's stage term: the corners moved before i (a < i) are
-  // displaced by u, so (a0 + u1 - u0) x (b0 + u2 - u0) . d_i with a0, b0 the original edges.
-  auto current = [&](int a, int i) -> Vec3 { return a < i ? Vec3(vertices[a] + displacement[a]) : vertices[a]; };
-  auto done = [&](int a, int i) -> Vec3 { return a < i ? displacement[a] : Vec3(Vec3::Zero()); };
-  double total = 0.0, sweep = 0.0;
-  int64_t visited = 0;
-  for (int i : moved) {
-    const Vec3& di = displacement[i];
-    const Vec3 moved_i = vertices[i] + di;
-    for (const int* t = adjacency.begin(i); t != adjacency.end(i); ++t) {
-      const Vec3i& tri = triangles[*t];
-      total += tet_volume_abs(current(tri[0], i), current(tri[1], i), current(tri[2], i), moved_i);
-      const Vec3 u0 = done(tri[0], i), u1 = done(tri[1], i), u2 = done(tri[2], i);
-      const Vec3 a0 = vertices[tri[1]] - vertices[tri[0]], b0 = vertices[tri[2]] - vertices[tri[0]];
-      sweep += (a0 + (u1 - u0)).cross(b0 + (u2 - u0)).dot(di);
-    }
-    visited += adjacency.count(i);
+void ThesisSweep::prepare(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,
+                          const VertexTriangles& adjacency, const std::vector<int>& moved, uint64_t connectivity_id) {
+  if (point_.size() < 2 * vertices.size()) point_.resize(2 * vertices.size());
+  if (connectivity_id != 0 && connectivity_id == connectivity_id_ && moved == moved_) {
+    for (int v : corners_) point_[2 * v] = vertices[v];
+    return;
   }
-  if (triangles_visited) *triangles_visited += visited;
-  signed_m3 = -sweep / 6.0;  // into the wall = against the outward normal = positive
+  connectivity_id_ = connectivity_id;
+  moved_.assign(moved.begin(), moved.end());
+  if (mark_.size() < vertices.size()) mark_.resize(vertices.size(), 0);
+  corners_.clear();
+  size_t n = 0;
+  for (int i : moved) {
+    mark_[i] = 1;
+    n += static_cast<size_t>(adjacency.count(i));
+  }
+  tets_.resize(n);
+  // swept_volume_abs_thesis's loop: a moved vertex a's corner is displaced exactly when a < i.
+  Tet* out = tets_.data();
+  for (int i : moved)
+    for (const int* t = adjacency.begin(i); t != adjacency.end(i); ++t, ++out) {
+      const Vec3i& tri = triangles[*t];
+      for (int k = 0; k < 3; ++k) {
+        const int a = tri[k];
+        if (!(mark_[a] & 2)) {
+          mark_[a] |= 2;
+          corners_.push_back(a);
+          point_[2 * a] = vertices[a];
+        }
+        out->corner[k] = 2 * a + ((a < i) & mark_[a]);
+      }
+      out->apex = 2 * i + 1;
+    }
+  for (int v : corners_) mark_[v] = 0;
+  for (int i : moved) mark_[i] = 0;
+}
+
+double ThesisSweep::abs_volume(const std::vector<Vec3>& displacement) {
+  for (int v : moved_) point_[2 * v + 1] = point_[2 * v] + displacement[v];
+  double total = 0.0;
+  for (const Tet& t : tets_)
+    total += tet_volume_abs(point_[t.corner[0]], point_[t.corner[1]], point_[t.corner[2]], point_[t.apex]);
   return total;
+}
+
+double ThesisSweep::signed_volume(const std::vector<Vec3>& displacement) const {
+  // The tetrahedron of apex i over corners q is (q1 - q0) x (q2 - q0) . d_i / 6 with q = p + u, u
+  // the displacement of the corners already moved: (a0 + u1 - u0) x (b0 + u2 - u0) . d_i with a0,
+  // b0 the original edges (triangle_swept_signed's stage term).
+  auto moved_by = [&](int32_t c) -> Vec3 {
+    return (c & 1) ? displacement[c >> 1] : Vec3(Vec3::Zero());
+  };
+  double sweep = 0.0;
+  for (const Tet& t : tets_) {
+    const Vec3& p0 = point_[t.corner[0] & ~1];
+    const Vec3& p1 = point_[t.corner[1] & ~1];
+    const Vec3& p2 = point_[t.corner[2] & ~1];
+    const Vec3 u0 = moved_by(t.corner[0]), u1 = moved_by(t.corner[1]), u2 = moved_by(t.corner[2]);
+    const Vec3 a0 = p1 - p0, b0 = p2 - p0;
+    sweep += (a0 + (u1 - u0)).cross(b0 + (u2 - u0)).dot(displacement[t.apex >> 1]);
+  }
+  return -sweep / 6.0;  // into the wall = against the outward normal = positive
 }
 
 double swept_volume_signed(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,

@@ -101,18 +101,50 @@ double swept_volume_abs_thesis(const std::vector<Vec3>& vertices, const std::vec
                                const VertexTriangles& adjacency, const std::vector<Vec3>& displacement,
                                const std::vector<int>& moved, int64_t* triangles_visited = nullptr);
 
-// The thesis's measure above, bit for bit the same value, and in the same pass the signed swept
-// volume of the same field (`signed_m3`, the well-conditioned edge form of triangle_swept_signed).
-// The signed value sums the same tetrahedra as swept_volume_signed over the incident triangles but
-// vertex by vertex instead of triangle by triangle, so it differs from it only by rounding: each
-// sum carries a relative error of at most ~n eps sum|tet| / |sum| for n tetrahedra, below 1e-12 for
-// the few hundred tetrahedra of a wear update whose tetrahedra do not cancel (a field into the
-// wall); the tests check 1e-12 on random fields. It saves a solver the separate signed pass (and
-// the incident-triangle list) on the field it evaluates last.
-double swept_volume_abs_thesis(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,
-                               const VertexTriangles& adjacency, const std::vector<Vec3>& displacement,
-                               const std::vector<int>& moved, double& signed_m3,
-                               int64_t* triangles_visited = nullptr);
+// The thesis's measure above for one moved set, laid out once for the several evaluations a
+// solver makes on rescaled copies of one field. prepare() lists the tetrahedra in the thesis's
+// order, each corner as an index into a table holding every vertex's position twice, original and
+// displaced (a corner is displaced when its vertex is moved and comes before the apex); an
+// evaluation fills in the displaced positions of the moved vertices and runs over the list without
+// branches. abs_volume() is swept_volume_abs_thesis(..., moved) bit for bit: the same expressions
+// on the same values in the same order. (The thesis's loop also displaces corners of unmoved
+// vertices before the apex, by exactly zero: x + 0 equals x except that -0 becomes +0, and a zero's
+// sign cannot change a non-zero volume nor survive the absolute value.) signed_volume() sums the
+// same tetrahedra signed, in the well-conditioned edge form of triangle_swept_signed, vertex by
+// vertex instead of triangle by triangle: it differs from swept_volume_signed over the incident
+// triangles only by rounding, each sum carrying a relative error of at most ~n eps sum|tet| / |sum|
+// for n tetrahedra, below 1e-12 for the few hundred tetrahedra of a wear update whose tetrahedra do
+// not cancel (a field into the wall; the tests check 1e-12 on random fields). One preparation
+// serves one solve at a time; the table costs 48 bytes per mesh vertex.
+class ThesisSweep {
+ public:
+  // `moved` ascending, containing every vertex with a non-zero displacement in later evaluations.
+  // connectivity_id (SweptMesh): when non-zero and equal to the last preparation's, with the same
+  // moved set, the tetrahedra are those of last time and only the positions are read again (a wall
+  // whose contacts persist moves the same vertices step after step).
+  void prepare(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,
+               const VertexTriangles& adjacency, const std::vector<int>& moved, uint64_t connectivity_id = 0);
+  double abs_volume(const std::vector<Vec3>& displacement);
+  double signed_volume(const std::vector<Vec3>& displacement) const;
+  // Tetrahedra per evaluation: the triangle incidences of the moved vertices.
+  int64_t tetrahedra() const { return static_cast<int64_t>(tets_.size()); }
+
+ private:
+  // Corner k of a tetrahedron is point_[corner[k]]: point_[2 v] is vertex v's original position
+  // (written by prepare() for every corner) and point_[2 v + 1] its displaced one (written by
+  // abs_volume() for the moved vertices), so corner >> 1 is the vertex and the low bit says whether
+  // the corner is displaced (for the apex, always).
+  struct Tet {
+    int32_t corner[3];
+    int32_t apex;
+  };
+  uint64_t connectivity_id_ = 0;
+  std::vector<int> moved_;
+  std::vector<int> corners_;       // the vertices of the tetrahedra' corners, each once
+  std::vector<uint8_t> mark_;      // per vertex, all zero outside prepare(): 1 moved, 2 in corners_
+  std::vector<Vec3> point_;
+  std::vector<Tet> tets_;
+};
 
 // --- whole mesh conveniences (tests, studies) ---------------------------------------------------
 double swept_volume_signed(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,

@@ -241,14 +241,17 @@ TEST(SweptVolume, MarkedIncidentTrianglesEqualTheSortedList) {
   }
 }
 
-TEST(SweptVolume, SignedVolumeFromTheThesisPassMatchesTheSummedTriangles) {
-  // The fused pass sums the same tetrahedra as swept_volume_signed in another order: equal to
-  // rounding. 1e-12 relative is the bound the thesis solver's report promises (swept_volume.h);
-  // the fields here point into the wall, as wear does, so the tetrahedra do not cancel. The abs
-  // measure it returns is the thesis's value bit for bit.
+TEST(SweptVolume, PreparedThesisSweepIsTheThesisMeasureBitForBit) {
+  // ThesisSweep evaluates the thesis's measure from a tetrahedron list prepared once: its abs value
+  // must be swept_volume_abs_thesis's bit for bit, for the field it was prepared for and for the
+  // rescaled copies a solver evaluates next (with one plan, as the solver uses it). Its signed value
+  // sums the same tetrahedra as swept_volume_signed in another order: equal to rounding, 1e-12
+  // relative being the bound the thesis solver's report promises (swept_volume.h); the fields here
+  // point into the wall, as wear does, so the tetrahedra do not cancel.
   Rng rng(5);
   const Mesh m = grid(16, 16, 0.05, 0.05, [](double x, double y) { return 0.4 + 0.003 * std::sin(90 * x) * std::cos(70 * y); });
   const VertexTriangles adj = build_vertex_triangles(static_cast<int>(m.x.size()), m.t);
+  ThesisSweep sweep;
   for (const double size_m : {1e-3, 1e-7, 1e-11}) {
     std::vector<Vec3> d(m.x.size(), Vec3::Zero());
     std::vector<int> moved;
@@ -257,19 +260,45 @@ TEST(SweptVolume, SignedVolumeFromTheThesisPassMatchesTheSummedTriangles) {
         moved.push_back(static_cast<int>(v));
         d[v] = size_m * (Vec3(0, 0, -1) + 0.3 * rng.vec(1.0));
       }
-    std::vector<int> tris;
-    incident_triangles(adj, moved, tris);
-    const double reference = swept_volume_signed(m.x, m.t, d, tris);
-    ASSERT_GT(reference, 0.0);
-    double fused = 0.0;
-    int64_t visited = 0;
-    EXPECT_EQ(swept_volume_abs_thesis(m.x, m.t, adj, d, moved, fused, &visited),
-              swept_volume_abs_thesis(m.x, m.t, adj, d, moved));
-    EXPECT_NEAR(fused, reference, 1e-12 * reference) << "displacement " << size_m << " m";
+    sweep.prepare(m.x, m.t, adj, moved);
     int64_t incidences = 0;
     for (int v : moved) incidences += adj.count(v);
-    EXPECT_EQ(visited, incidences);
+    EXPECT_EQ(sweep.tetrahedra(), incidences);
+    for (const double rescale : {1.0, 0.37, 2.9}) {
+      for (int v : moved) d[v] *= rescale;
+      std::vector<int> tris;
+      incident_triangles(adj, moved, tris);
+      const double reference = swept_volume_signed(m.x, m.t, d, tris);
+      ASSERT_GT(reference, 0.0);
+      EXPECT_EQ(sweep.abs_volume(d), swept_volume_abs_thesis(m.x, m.t, adj, d, moved));
+      EXPECT_NEAR(sweep.signed_volume(d), reference, 1e-12 * reference) << "displacement " << size_m << " m";
+    }
   }
+  // A wall of fixed connectivity prepares the same moved set step after step while its vertices
+  // move: with a connectivity id the tetrahedra are kept and only the positions read again. The
+  // value must follow the moved vertices and a changed moved set (same id) must be listed afresh.
+  {
+    Mesh w = m;
+    std::vector<Vec3> d(w.x.size(), Vec3::Zero());
+    std::vector<int> moved = {20, 21, 37, 38, 39, 90};
+    for (int v : moved) d[v] = 1e-6 * (Vec3(0, 0, -1) + 0.3 * rng.vec(1.0));
+    for (int step = 0; step < 4; ++step) {
+      if (step == 2) moved.push_back(91), d[91] = Vec3(0, 0, -2e-6);
+      sweep.prepare(w.x, w.t, adj, moved, 77);
+      EXPECT_EQ(sweep.abs_volume(d), swept_volume_abs_thesis(w.x, w.t, adj, d, moved)) << "step " << step;
+      int64_t incidences = 0;
+      for (int v : moved) incidences += adj.count(v);
+      EXPECT_EQ(sweep.tetrahedra(), incidences);
+      for (int v : moved) w.x[v] += d[v];  // the update moves them
+    }
+  }
+  // Every vertex visited (the thesis's own loop): its value over the whole mesh, bit for bit.
+  std::vector<Vec3> d(m.x.size(), Vec3::Zero());
+  for (int v : {17, 18, 40, 41, 200}) d[v] = 1e-5 * (Vec3(0, 0, -1) + 0.3 * rng.vec(1.0));
+  std::vector<int> all(m.x.size());
+  for (size_t v = 0; v < all.size(); ++v) all[v] = static_cast<int>(v);
+  sweep.prepare(m.x, m.t, adj, all);
+  EXPECT_EQ(sweep.abs_volume(d), swept_volume_abs_thesis(m.x, m.t, d));
 }
 
 TEST(SweptVolume, BadTriangleIndexIsRejected) {

@@ -4,7 +4,8 @@ segments along the bar (wear on), all in one run from one snapshot of the loaded
 
 Every configuration is a fresh model of its scene with the same snapshot's particles
 (tetwear.screen_case), warmed up, then timed as the fastest of --repeats blocks of --steps steps
-(the least disturbed by other load on a shared machine). Both the wall-clock time and the CPU time
+(the least disturbed by other load on a shared machine); the blocks of all configurations are
+interleaved, so that load bursts do not fall on one of them. Both the wall-clock time and the CPU time
 of the stepping thread are reported (with --threads above 1, of the process): on a machine with more
 runnable jobs than cores the wall time also counts the time spent waiting for a core, the CPU time
 does not, so the ratios are taken from the CPU times. Wear on uses the scene's own parameters
@@ -70,12 +71,17 @@ def timed_block(sim, steps: int, threads: int) -> tuple[float, float]:
     return time.perf_counter() - w0, cpu() - c0
 
 
-def time_configuration(cfg: dict, snap, steps: int, repeats: int, warmup: int, threads: int) -> dict:
+def prepare_configuration(cfg: dict, snap, warmup: int, threads: int):
+    """The configuration's model started from the snapshot and warmed up."""
     from .. import screen_case as sc
     scene = sc.load_scene(cfg["model"], overrides(cfg))
     model = sc.start_from(scene, snap, threads=threads)
     model.run_steps(warmup)
-    blocks = [timed_block(model.sim, steps, threads) for _ in range(repeats)]
+    return model
+
+
+def configuration_result(cfg: dict, model, blocks: list, steps: int) -> dict:
+    from .. import screen_case as sc
     wall, cpu = min(b[0] for b in blocks), min(b[1] for b in blocks)
     flow = sc.flow_measures(model)
     tris = [len(np.asarray(model.walls[i].surface()[1])) for i in sc.BAR_WALLS]
@@ -83,6 +89,18 @@ def time_configuration(cfg: dict, snap, steps: int, repeats: int, warmup: int, t
             "particles": flow["particles"], "on_screen": flow["on_screen"], "wall_contacts": flow["wall_contacts"],
             "bar_triangles": int(np.mean(tris)),
             "cpu_us_per_particle_step": 1e6 * cpu / steps / max(1, flow["particles"])}
+
+
+def time_configurations(cfgs: list, snap, steps: int, repeats: int, warmup: int, threads: int) -> list:
+    """Every configuration's fastest block. The blocks are interleaved (one block of each
+    configuration per round), so that a burst of load on a shared machine slows all of them
+    alike instead of one, and the ratios between them stay meaningful."""
+    models = [prepare_configuration(c, snap, warmup, threads) for c in cfgs]
+    blocks = [[] for _ in cfgs]
+    for _ in range(repeats):
+        for k, model in enumerate(models):
+            blocks[k].append(timed_block(model.sim, steps, threads))
+    return [configuration_result(c, m, b, steps) for c, m, b in zip(cfgs, models, blocks)]
 
 
 def run(args) -> int:
@@ -106,8 +124,7 @@ def run(args) -> int:
         snap = sc.Snapshot.read(args.snapshot) if args.snapshot else sc.shipped_snapshot()
     if args.save_snapshot:
         snap.save(args.save_snapshot)
-    results = [time_configuration(c, snap, args.steps, args.repeats, args.warmup, args.threads)
-               for c in configurations(models)]
+    results = time_configurations(configurations(models), snap, args.steps, args.repeats, args.warmup, args.threads)
     by = {r["label"]: r for r in results}
 
     figures = {"threads": args.threads, "snapshot_time_s": snap.time_s,
