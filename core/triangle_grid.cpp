@@ -91,13 +91,6 @@ bool cell_overlap(const TriangleCorners& g, const Vec3& lo, const Vec3& hi) {
   return inside(g.a) || inside(g.b) || inside(g.c) || triangle_box_overlap(g.a, g.b, g.c, lo, hi);
 }
 
-// Do all three corners share one coordinate along some axis? (Only such triangles make flat cells.)
-bool in_axis_plane(const TriangleCorners& g) {
-  for (int a = 0; a < 3; ++a)
-    if (g.a[a] == g.b[a] && g.b[a] == g.c[a]) return true;
-  return false;
-}
-
 }  // namespace
 
 void TriangleGrid::reset(double cell_size_m, const Vec3& origin, int levels) {
@@ -117,7 +110,7 @@ void TriangleGrid::reset(double cell_size_m, const Vec3& origin, int levels) {
   used_slots_ = 0;
   live_nodes_ = 0;
   bulk_ = false;
-  moves_unchanged_ = moves_in_place_ = moves_rebinned_ = 0;
+  moves_in_place_ = moves_rebinned_ = 0;
   placement_.clear();
   for (int a = 0; a < 3; ++a) dlo_[a] = dn_[a] = 0;
   const double inf = std::numeric_limits<double>::infinity();
@@ -388,7 +381,6 @@ void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
   // Only a recorded range can skip moves: erase() of a triangle over more cells lists its cells
   // from its corners, which must then be those it was registered with.
   place.slack = R.count() <= kMoveCells ? slack : 0.0;
-  place.travel = 0.0;
   for (int a = 0; a < 3; ++a) {
     place.lo[a] = static_cast<int32_t>(R.lo[a]);
     place.hi[a] = static_cast<int32_t>(R.hi[a]);
@@ -530,17 +522,6 @@ bool TriangleGrid::move(int t, const TriangleCorners& before, const TriangleCorn
   if (static_cast<size_t>(t) >= placement_.size())
     throw std::logic_error("triangle grid: move: triangle " + std::to_string(t) + " is not indexed");
   Placement& place = placement_[t];
-  // Within the slack (a registered slack implies that t was in no axis plane and its range is
-  // recorded; `after` must be in none either, or its cells might become flat).
-  if (place.slack > 0.0 && !in_axis_plane(after)) {
-    const double step = std::max({(after.a - before.a).cwiseAbs().maxCoeff(), (after.b - before.b).cwiseAbs().maxCoeff(),
-                                  (after.c - before.c).cwiseAbs().maxCoeff()});
-    if (place.travel + step < place.slack) {
-      place.travel += step;
-      ++moves_unchanged_;
-      return true;
-    }
-  }
   Vec3 tlo, thi;
   double slack;
   const Range R = registered_range(after, tlo, thi, slack);
@@ -563,7 +544,6 @@ bool TriangleGrid::move(int t, const TriangleCorners& before, const TriangleCorn
   place.held_lo = tlo - Vec3::Constant(slack);
   place.held_hi = thi + Vec3::Constant(slack);
   place.slack = slack;
-  place.travel = 0.0;
   for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
     for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
       for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k) {
@@ -686,28 +666,27 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
     Vec3 held_lo, held_hi;  // the box its entries hold
     if (place.cells == 0) {
       if (R.count() <= kMoveCells) return who + ": its placement record names no cells";
-      if (place.slack != 0.0 || place.travel != 0.0) return who + ": a slack for a triangle over more than kMoveCells cells";
+      if (place.slack != 0.0) return who + ": a slack for a triangle over more than kMoveCells cells";
       held_lo = tlo - Vec3::Constant(slack);
       held_hi = thi + Vec3::Constant(slack);
     } else {
       if (place.slack != 0.0 && place.slack != kMoveSlack * h_) return who + ": its slack is neither 0 nor kMoveSlack";
       if (place.slack > 0.0 && slack == 0.0) return who + ": a slack while in an axis plane";
-      if (!(place.travel >= 0.0 && place.travel <= place.slack)) return who + ": it has travelled beyond its slack";
-      const double reach = place.slack + place.travel;
+      const double reach = 2.0 * place.slack;  // its own slack and its travel since registration
       if ((place.held_lo.array() > tlo.array() + tol).any() || (place.held_hi.array() < thi.array() - tol).any())
         return who + ": its placement record's box does not hold it";
       if ((place.held_lo.array() < tlo.array() - reach - tol).any() ||
           (place.held_hi.array() > thi.array() + reach + tol).any())
-        return who + ": its placement record's box is larger than its slack and travel explain";
+        return who + ": its placement record's box is larger than twice its slack explains";
       held_lo = place.held_lo;
       held_hi = place.held_hi;
       Range P;
       for (int a = 0; a < 3; ++a) P.lo[a] = place.lo[a], P.hi[a] = place.hi[a];
-      if (place.travel == 0.0) {  // where it was registered: exactly insert()'s choice
+      if (place.slack == 0.0) {  // moved at every change: exactly insert()'s choice
         for (int a = 0; a < 3; ++a)
           if (P.lo[a] != R.lo[a] || P.hi[a] != R.hi[a]) return who + ": its placement record has another cell range";
         if (place.cells != cells_of(R, g, slack)) return who + ": its placement record has other cells";
-      } else {  // moved within its slack: every cell it overlaps, none beyond its slack plus travel
+      } else {  // possibly moved within its slack: every cell it overlaps, none beyond twice the slack
         Vec3 lo0, hi0;
         corners_box(g, lo0, hi0);
         const Range R0 = range0(lo0 - Vec3::Constant(pad_), hi0 + Vec3::Constant(pad_));
@@ -719,7 +698,7 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
         });
         if (!covered) return who + ": a cell it overlaps does not list it";
         const uint64_t near = cells_of(P, g, reach + tol);
-        if ((place.cells & ~near) != 0) return who + ": listed in a cell farther than its slack and travel";
+        if ((place.cells & ~near) != 0) return who + ": listed in a cell farther than twice its slack";
       }
     }
     std::string error;

@@ -57,23 +57,44 @@ class TriangleGrid {
   void insert(int t, const TriangleCorners& g, Geometry geom);
   // Removes t; g must be the geometry it was inserted with (geom: the others' current corners).
   void erase(int t, const TriangleCorners& g, Geometry geom);
-  // Gives t, inserted with corners `before`, the corners `after` (geom: every triangle's current
+  // Gives t, registered with corners `before`, the corners `after` (geom: every triangle's current
   // corners, t's being `after`). Wear moves vertices by nanometres every step, so the common case
   // must cost next to nothing. A triangle in no axis-aligned plane is registered with a slack of
-  // kMoveSlack cells: it is listed in every cell within that distance of it, and its entries hold
-  // its box grown by it. While its corners have travelled (summed over moves, largest coordinate)
-  // less than the slack since it was registered, every point of it lies within the slack of where
-  // it was, so it is still listed wherever it overlaps and its entries still hold it:
-  //  - within the slack: nothing in the index changes; t's placement record is the only memory read
-  //    and written (one subtraction per corner coordinate);
-  //  - beyond it, the same cells: t is registered again in place (new entry boxes; the content
-  //    boxes of its cells, their ancestors and the mesh grow where they no longer hold it; boxes
-  //    never shrink here: a box larger than its content only lets queries visit a few more
-  //    triangles, which the exact tests reject; erase() recomputes them exactly);
+  // kMoveSlack cells (slack(t)): it is listed in every cell within that distance of it, and its
+  // entries hold its box grown by it. While its corners have travelled (summed over moves, largest
+  // coordinate) less than the slack since it was registered, every point of it lies within the
+  // slack of where it was, so it is still listed wherever it overlaps and its entries still hold
+  // it: the caller skips move() (may_skip_move says when, from the travel it keeps per triangle,
+  // next to the rest of what it reads for that triangle). Beyond the slack, move() registers t
+  // again:
+  //  - the same cells: in place (new entry boxes; the content boxes of its cells, their ancestors
+  //    and the mesh grow where they no longer hold it; boxes never shrink here: a box larger than
+  //    its content only lets queries visit a few more triangles, which the exact tests reject;
+  //    erase() recomputes them exactly);
   //  - other cells: t is erased and inserted.
-  // Triangles in an axis plane (floors and box walls: they make flat cells) have no slack and are
-  // registered again at every move, so flat flags stay exact. Returns false when t was re-inserted.
+  // Triangles in an axis plane (floors and box walls: they make flat cells) have no slack and must
+  // be moved at every change, so flat flags stay exact. Returns false when t was re-inserted.
   bool move(int t, const TriangleCorners& before, const TriangleCorners& after, Geometry geom);
+  // The slack t was last registered with (m): 0 for triangles in an axis plane or over more than
+  // kMoveCells cells, which must be moved at every change.
+  double slack(int t) const { return placement_[t].slack; }
+  // May t, registered with `slack`, go from `before` to `after` without move()? `travel`: the summed
+  // largest corner-coordinate moves skipped since t was registered (0 after insert() and move());
+  // increased by this move's when the answer is yes.
+  static bool may_skip_move(double slack, double& travel, const TriangleCorners& before, const TriangleCorners& after) {
+    if (!(slack > 0.0) || in_axis_plane(after)) return false;
+    const double step = std::max({(after.a - before.a).cwiseAbs().maxCoeff(), (after.b - before.b).cwiseAbs().maxCoeff(),
+                                  (after.c - before.c).cwiseAbs().maxCoeff()});
+    if (!(travel + step < slack)) return false;
+    travel += step;
+    return true;
+  }
+  // Do all three corners share one coordinate along some axis? (Only such triangles make flat cells.)
+  static bool in_axis_plane(const TriangleCorners& g) {
+    for (int a = 0; a < 3; ++a)
+      if (g.a[a] == g.b[a] && g.b[a] == g.c[a]) return true;
+    return false;
+  }
   // Starts loading what move(t, ...) reads first (callers moving many triangles prefetch ahead).
   void prefetch_placement(int t) const {
     if (static_cast<size_t>(t) < placement_.size()) {
@@ -130,15 +151,14 @@ class TriangleGrid {
   // Statistics (tests, benchmarks).
   size_t cell_count(int level) const;
   size_t entry_count() const;  // triangle registrations in level-0 cells
-  // move() calls that changed nothing in the index, that rewrote entry boxes, that re-inserted.
-  size_t moves_unchanged() const { return moves_unchanged_; }
+  // move() calls that registered a triangle again in place, that re-inserted it.
   size_t moves_in_place() const { return moves_in_place_; }
   size_t moves_rebinned() const { return moves_rebinned_; }
   // Checks the whole index against the corners of the live triangles (live[t] != 0; geom: their
   // corners): each is listed exactly in the cells its placement record names, which are what
-  // insert() would choose for it when it has not travelled since it was registered, and otherwise
-  // include every cell it overlaps and none farther than its slack plus its travel; its record's
-  // box holds it and is at most its slack plus travel larger; its entries store that box (clipped
+  // insert() would choose for it when it has no slack, and otherwise include every cell it overlaps
+  // and none farther than twice its slack (its travel since registration is below the slack); its
+  // record's box holds it and is at most twice its slack larger; its entries store that box (clipped
   // and quantised as insert() does); content boxes hold their entries, and
   // ancestors and the mesh box their descendants' entries (to 1e-9 cell sizes, far inside the
   // queries' slack); every flat flag is what recompute_flat() gives. Returns "" or the first
@@ -277,7 +297,6 @@ class TriangleGrid {
     uint64_t cells = 0;     // the cells of that range listing t, as bits in loop order; 0: none
                             // recorded (range over kMoveCells cells)
     double slack = 0.0;     // m: t was registered grown by this (0 or kMoveSlack cells)
-    double travel = 0.0;    // m: summed largest corner-coordinate moves since then (< slack)
   };
   static uint64_t range_bit(const Range& R, int64_t i, int64_t j, int64_t k) {
     return uint64_t(1) << (((i - R.lo[0]) * (R.hi[1] - R.lo[1] + 1) + (j - R.lo[1])) * (R.hi[2] - R.lo[2] + 1) +
@@ -330,7 +349,7 @@ class TriangleGrid {
   size_t mask_ = 0, used_slots_ = 0;
   size_t live_nodes_ = 0;
   bool bulk_ = false;
-  size_t moves_unchanged_ = 0, moves_in_place_ = 0, moves_rebinned_ = 0;
+  size_t moves_in_place_ = 0, moves_rebinned_ = 0;
   std::vector<Placement> placement_;  // by triangle id
   Vec3 root_lo_ = Vec3::Zero(), root_hi_ = Vec3::Zero();  // grows only: a conservative mesh box
 };

@@ -198,12 +198,20 @@ void TriangleMesh::index_all(double cell_size_m) {
   grid_.reset(h, lo - Vec3::Constant(0.381966 * h), levels + 1);
   grid_.begin_bulk();
   for (int t = 0; t < triangle_slots(); ++t)
-    if (alive_[t]) grid_.insert(t, rec_[t].g, geometry());
+    if (alive_[t]) {
+      grid_.insert(t, rec_[t].g, geometry());
+      registered(t);
+    }
   grid_.densify();
   grid_.end_bulk(geometry());
 }
 
 void TriangleMesh::rebuild_index(double cell_size_m) { index_all(cell_size_m); }
+
+void TriangleMesh::registered(int t) {
+  rec_[t].slack = grid_.slack(t);
+  rec_[t].travel = 0.0;
+}
 
 TriangleGrid::Geometry TriangleMesh::geometry() const {
   return TriangleGrid::Geometry{this, [](const void* self, int t) -> const TriangleCorners& {
@@ -241,6 +249,7 @@ int TriangleMesh::add_triangle(const Vec3i& tri) {
     index_all(0.0);
   } else {
     grid_.insert(t, rec_[t].g, geometry());
+    registered(t);
   }
   return t;
 }
@@ -260,7 +269,8 @@ void TriangleMesh::remove_triangle(int t) {
 
 void TriangleMesh::move_vertex(int v, const Vec3& x) { move_vertices({v}, {x}); }
 
-void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<Vec3>& positions) {
+void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<Vec3>& positions,
+                                 const std::vector<int>* around) {
   if (ids.size() != positions.size())
     throw std::invalid_argument("triangle mesh: move_vertices: " + std::to_string(ids.size()) + " ids but " +
                                 std::to_string(positions.size()) + " positions");
@@ -275,38 +285,54 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
   for (size_t i = 0; i < ids.size(); ++i)
     largest_move = std::max(largest_move, (positions[i] - vertices_[ids[i]]).norm());
   vertex_travel_m_ += largest_move;
-  // The triangles around the moved vertices, each once: a mark per slot rather than a sort (the
-  // order in which they are re-indexed changes nothing that queries return). The buffers are kept
-  // between calls: wear moves a few vertices every step.
-  std::vector<int>& touched = move_touched_;
-  touched.clear();
-  if (move_mark_.size() < rec_.size()) move_mark_.resize(rec_.size(), 0);
-  for (int v : ids)
-    for (int t : incident_[v])
-      if (!move_mark_[t]) {
-        move_mark_[t] = 1;
-        touched.push_back(t);
-      }
-  for (int t : touched) move_mark_[t] = 0;
-  // Move every vertex and every record first, so that the index's flat-cell bookkeeping sees the
-  // final corners of all triangles; then each triangle goes from its old corners to its new ones
-  // (usually without touching the index: see TriangleGrid::move). The records and the index's
-  // placement records of a few triangles ahead are prefetched: they are rarely in cache.
+  // The triangles around the moved vertices, each once: the caller's list, or found here with a
+  // mark per slot rather than a sort (the order in which they are re-indexed changes nothing that
+  // queries return). The buffers are kept between calls: wear moves a few vertices every step.
+  if (!around) {
+    std::vector<int>& found = move_touched_;
+    found.clear();
+    if (move_mark_.size() < rec_.size()) move_mark_.resize(rec_.size(), 0);
+    for (int v : ids)
+      for (int t : incident_[v])
+        if (!move_mark_[t]) {
+          move_mark_[t] = 1;
+          found.push_back(t);
+        }
+    for (int t : found) move_mark_[t] = 0;
+    around = &found;
+  }
+  // Every vertex and every record first, so that the index's flat-cell bookkeeping sees the final
+  // corners of all triangles; then the triangles that moved beyond their slack go from their old
+  // corners to their new ones in the index (TriangleGrid::move; wear's nanometre moves usually stay
+  // within it). The records of a few triangles ahead are prefetched: they are rarely in cache.
+  for (size_t i = 0; i < ids.size(); ++i) vertices_[ids[i]] = positions[i];
+  const std::vector<int>& touched = *around;
   const size_t n = touched.size();
   constexpr size_t ahead = 8;
+  std::vector<int>& regrid = move_regrid_;
   std::vector<TriangleCorners>& before = move_before_;
-  before.resize(n);
+  regrid.clear();
+  before.clear();
   for (size_t k = 0; k < std::min(n, ahead); ++k) __builtin_prefetch(&rec_[touched[k]]);
   for (size_t k = 0; k < n; ++k) {
-    if (k + ahead < n) __builtin_prefetch(&rec_[touched[k + ahead]]);
-    before[k] = rec_[touched[k]].g;
+    if (k + ahead < n) {
+      __builtin_prefetch(&rec_[touched[k + ahead]]);
+      __builtin_prefetch(reinterpret_cast<const char*>(&rec_[touched[k + ahead]]) + 64);
+    }
+    const int t = touched[k];
+    Record& rec = rec_[t];
+    const TriangleCorners old = rec.g;
+    update_geometry(t);
+    if (TriangleGrid::may_skip_move(rec.slack, rec.travel, old, rec.g)) {
+      ++moves_skipped_;
+      continue;
+    }
+    regrid.push_back(t);
+    before.push_back(old);
   }
-  for (size_t i = 0; i < ids.size(); ++i) vertices_[ids[i]] = positions[i];
-  for (int t : touched) update_geometry(t);
-  for (size_t k = 0; k < std::min(n, ahead); ++k) grid_.prefetch_placement(touched[k]);
-  for (size_t k = 0; k < n; ++k) {
-    if (k + ahead < n) grid_.prefetch_placement(touched[k + ahead]);
-    grid_.move(touched[k], before[k], rec_[touched[k]].g, geometry());
+  for (size_t k = 0; k < regrid.size(); ++k) {
+    grid_.move(regrid[k], before[k], rec_[regrid[k]].g, geometry());
+    registered(regrid[k]);
   }
 }
 

@@ -58,8 +58,11 @@ class TriangleMesh {
   int add_triangle(const Vec3i& tri);
   void remove_triangle(int t);
   void move_vertex(int v, const Vec3& x);
-  // Moves several vertices at once: each triangle around them is re-indexed once.
-  void move_vertices(const std::vector<int>& ids, const std::vector<Vec3>& positions);
+  // Moves several vertices at once: each triangle around them is updated once. `around`, when
+  // given, lists every live triangle incident to ids, each once, in any order, and possibly others
+  // (a caller that keeps its own adjacency saves the look-up here).
+  void move_vertices(const std::vector<int>& ids, const std::vector<Vec3>& positions,
+                     const std::vector<int>* around = nullptr);
   // Rebuilds the whole spatial index (only for a deliberate change of cell size; never needed
   // after local updates). cell_size_m = 0 chooses it from the current triangles.
   void rebuild_index(double cell_size_m = 0.0);
@@ -86,6 +89,9 @@ class TriangleMesh {
   // of the largest single vertex move (m), and the number of add_triangle calls.
   double vertex_travel_m() const { return vertex_travel_m_; }
   int64_t triangles_added() const { return triangles_added_; }
+  // Triangle updates of move_vertices that left the index alone (moves within the triangle's slack,
+  // see TriangleGrid::move), for tests and benchmarks.
+  int64_t moves_skipped() const { return moves_skipped_; }
 
   int vertex_count() const { return static_cast<int>(vertices_.size()); }
   int triangle_slots() const { return static_cast<int>(triangles_.size()); }
@@ -94,6 +100,8 @@ class TriangleMesh {
   const Vec3& vertex(int v) const { return vertices_[v]; }
   const Vec3i& triangle(int t) const { return triangles_[t]; }
   Vec3 normal(int t) const;  // unit outward normal
+  // The corners of t in its own order, from the record a contact query has just read.
+  const TriangleCorners& corners(int t) const { return rec_[t].g; }
   double area(int t) const;
   const std::vector<Vec3>& vertices() const { return vertices_; }
   // Live triangles only, compacted (for output).
@@ -109,19 +117,24 @@ class TriangleMesh {
   void load_state(StateReader& r);
 
  private:
-  // Everything a contact query reads about one triangle, in two cache lines.
+  // Everything a contact query reads about one triangle, in two cache lines, and what a vertex
+  // move needs to decide whether the index must hear of it.
   struct alignas(64) Record {
     TriangleCorners g;     // vertex positions (m)
     Vec3 n;                // unit normal (zero when degenerate)
     int v[3];              // vertex ids
     uint8_t degenerate;    // zero area: skipped by queries
+    double slack = 0.0;    // m: the index's slack for this triangle (TriangleGrid::slack)
+    double travel = 0.0;   // m: corner travel since the index last registered it
   };
+  static_assert(sizeof(Record) == 128, "a triangle record is two cache lines");
 
   void touches_near(const Vec3& x, double r, std::vector<WallTouch>& out) const;
   void touches_general(const Vec3& x, double r, std::vector<WallTouch>& out) const;
   TriangleGrid::Geometry geometry() const;  // the records' corners, for the index's bookkeeping
   void check_triangle(const Vec3i& tri, const char* what) const;
   void update_geometry(int t);     // the record of t from its vertices
+  void registered(int t);          // the index has just registered t: its slack, no travel
   void index_all(double cell_size_m);
   double choose_cell_size() const;
 
@@ -135,6 +148,7 @@ class TriangleMesh {
   // move_vertices' buffers, kept between calls (no meaning between them).
   std::vector<uint8_t> move_mark_;            // per slot, all zero between calls
   std::vector<int> move_touched_;
+  std::vector<int> move_regrid_;
   std::vector<TriangleCorners> move_before_;
   TriangleGrid grid_;
   double patch_angle_ = TriangleMeshOptions().patch_angle_rad;
@@ -142,6 +156,7 @@ class TriangleMesh {
   bool flat_cells_ = true;
   double vertex_travel_m_ = 0.0;
   int64_t triangles_added_ = 0;
+  int64_t moves_skipped_ = 0;
 };
 
 }  // namespace tw

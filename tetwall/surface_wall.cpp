@@ -191,7 +191,8 @@ void SurfaceWall::deposit(const WallContactRecord& c, double debris_m3) {
                             std::to_string(triangles_.size()));
   const int t = static_cast<int>(c.feature);
   const Vec3i& tri = triangles_[t];
-  const Vec3 w = closest_point_weights(c.point_body, mesh_.vertex(tri[0]), mesh_.vertex(tri[1]), mesh_.vertex(tri[2]));
+  const TriangleCorners& g = mesh_.corners(t);  // the record the contact query read: in cache
+  const Vec3 w = closest_point_weights(c.point_body, g.a, g.b, g.c);
   // Debris times the inward normal (thesis Listing 5.8: getNormal() * -Q), shared by weight.
   const Vec3 debris = -debris_m3 * c.normal_body;
   for (int k = 0; k < 3; ++k)
@@ -233,13 +234,10 @@ void SurfaceWall::update(double t, int64_t step) {
     for (int v : groups_[g]) scratch_[v] = sum;
   }
 
-  // The triangles around the moved set, once per update for a solver that uses them (ascending:
-  // the exact solver's cubic and signed volume are summed in that order, as before). The thesis
-  // solver gets its signed report from its own last pass and needs no list.
-  if (solver_->uses_incident_triangles())
-    incident_triangles(adjacency_, moved, triangle_mark_, incident_);
-  else
-    incident_.clear();
+  // The triangles around the moved set, once per update: for the mesh's update of their records
+  // and, ascending, for a solver that sums over them (the exact solver's cubic and signed volume
+  // are summed in that order; the thesis solver sums over its own tetrahedra).
+  incident_triangles(adjacency_, moved, triangle_mark_, incident_, solver_->uses_incident_triangles());
   const SweptMesh sm{mesh_.vertices(), triangles_, adjacency_, connectivity_id_};
   last_report_ = solver_->solve(sm, moved, incident_, scratch_, target);
   const SolveReport& rep = last_report_;
@@ -260,7 +258,7 @@ void SurfaceWall::update(double t, int64_t step) {
     }
     scratch_[v] = Vec3::Zero();
   }
-  if (!ids.empty()) mesh_.move_vertices(ids, to);
+  if (!ids.empty()) mesh_.move_vertices(ids, to, &incident_);
   for (int v : touched_) {
     pending_[v] = Vec3::Zero();
     touched_flag_[v] = 0;

@@ -138,8 +138,8 @@ class SurfaceWall final : public Wall {
   std::vector<Vec3> scratch_;             // solver field, zero outside the moved set
   std::vector<Vec3> offset_;              // accumulated displacement: position = original + offset
   // update()'s buffers, kept between calls (no meaning between them): the moved set, its companion
-  // groups, the triangles incident to it (built once per update, ascending, deduplicated with a
-  // mark per triangle), and the batched vertex move.
+  // groups, the triangles incident to it (built once per update, deduplicated with a mark per
+  // triangle, ascending when the solver sums over them), and the batched vertex move.
   std::vector<int> moved_;
   std::vector<int> moved_groups_;
   std::vector<int> incident_;

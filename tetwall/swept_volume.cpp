@@ -36,7 +36,7 @@ void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>
 }
 
 void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>& vertices,
-                        std::vector<uint8_t>& mark, std::vector<int>& out) {
+                        std::vector<uint8_t>& mark, std::vector<int>& out, bool ascending) {
   out.clear();
   for (int v : vertices)
     for (const int* t = adjacency.begin(v); t != adjacency.end(v); ++t)
@@ -45,7 +45,7 @@ void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>
         out.push_back(*t);
       }
   for (int t : out) mark[t] = 0;
-  std::sort(out.begin(), out.end());
+  if (ascending) std::sort(out.begin(), out.end());
 }
 
 double SweptCubic::magnitude(double s) const {

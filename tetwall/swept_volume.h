@@ -42,10 +42,11 @@ void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>
                         std::vector<int>& out);
 // The same list built with a mark per triangle (`mark`: one byte per triangle, all zero on entry
 // and on return) instead of sorting every incidence: only the ~3x fewer distinct triangles are
-// sorted. Cost O(k + u log u) for k incidences and u distinct triangles. The result is ascending,
-// identical to the function above; callers that sum over it keep that summation order.
+// sorted, and only when `ascending`. Cost O(k + u log u) for k incidences and u distinct triangles.
+// Ascending, the result is identical to the function above (callers that sum over it keep that
+// summation order); otherwise it is in the order the vertices' rows first name each triangle.
 void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>& vertices,
-                        std::vector<uint8_t>& mark, std::vector<int>& out);
+                        std::vector<uint8_t>& mark, std::vector<int>& out, bool ascending = true);
 
 // Signed tetrahedron volume det(b - a, c - a, d - a) / 6: positive when d lies on the side that
 // (b - a) x (c - a) points to. Inline: the thesis measure calls it for every tetrahedron of every

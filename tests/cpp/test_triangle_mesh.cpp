@@ -731,9 +731,9 @@ TEST(LocalUpdates, InPlaceMovesMatchAFreshMesh) {
   // Most moves change nothing in the index (after the first move of a triangle out of the plane,
   // which writes its boxes in place); the micrometre moves rewrite boxes; almost none cross cells.
   const TriangleGrid& grid = mesh.grid();
-  EXPECT_GT(grid.moves_unchanged(), 1000u);
+  EXPECT_GT(static_cast<size_t>(mesh.moves_skipped()), 1000u);
   EXPECT_GT(grid.moves_in_place(), 200u);
-  EXPECT_LT(grid.moves_rebinned(), (grid.moves_unchanged() + grid.moves_in_place()) / 50);
+  EXPECT_LT(grid.moves_rebinned(), (static_cast<size_t>(mesh.moves_skipped()) + grid.moves_in_place()) / 50);
   EXPECT_EQ(audit(mesh), "");
   const size_t flat1 = mesh.grid().flat_cell_count();
   EXPECT_LT(flat1, flat0);  // the cells around the lowered vertices are no longer flat
