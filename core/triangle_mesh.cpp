@@ -128,11 +128,15 @@ void TriangleMesh::check_triangle(const Vec3i& tri, const char* what) const {
 void TriangleMesh::update_geometry(int t) {
   const Vec3i& tri = triangles_[t];
   Record& rec = rec_[t];
-  TriangleCorners& g = rec.g;
   for (int k = 0; k < 3; ++k) rec.v[k] = tri[k];
-  g.a = vertices_[tri[0]];
-  g.b = vertices_[tri[1]];
-  g.c = vertices_[tri[2]];
+  refresh_geometry(rec);
+}
+
+void TriangleMesh::refresh_geometry(Record& rec) {
+  TriangleCorners& g = rec.g;
+  g.a = vertices_[rec.v[0]];
+  g.b = vertices_[rec.v[1]];
+  g.c = vertices_[rec.v[2]];
   const Vec3 n = (g.b - g.a).cross(g.c - g.a);
   const double len = n.norm();
   const double longest2 = std::max({(g.b - g.a).squaredNorm(), (g.c - g.b).squaredNorm(), (g.a - g.c).squaredNorm()});
@@ -322,7 +326,7 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
     const int t = touched[k];
     Record& rec = rec_[t];
     const TriangleCorners old = rec.g;
-    update_geometry(t);
+    refresh_geometry(rec);  // its vertex ids are in the record: no look-up of the triangle
     if (TriangleGrid::may_skip_move(rec.slack, rec.travel, old, rec.g)) {
       ++moves_skipped_;
       continue;

@@ -134,6 +134,7 @@ class TriangleMesh {
   TriangleGrid::Geometry geometry() const;  // the records' corners, for the index's bookkeeping
   void check_triangle(const Vec3i& tri, const char* what) const;
   void update_geometry(int t);     // the record of t from its vertices
+  void refresh_geometry(Record& rec);  // the same, for a record whose vertex ids are set
   void registered(int t);          // the index has just registered t: its slack, no travel
   void index_all(double cell_size_m);
   double choose_cell_size() const;
