@@ -250,7 +250,13 @@ void SurfaceWall::update(double t, int64_t step) {
   std::vector<Vec3>& to = move_to_;
   ids.clear();
   to.clear();
-  for (int v : moved) {
+  constexpr size_t ahead = 4;  // the moved vertices are scattered: their rows are rarely in cache
+  for (size_t k = 0; k < moved.size(); ++k) {
+    if (k + ahead < moved.size()) {
+      __builtin_prefetch(&offset_[moved[k + ahead]]);
+      __builtin_prefetch(&original_[moved[k + ahead]]);
+    }
+    const int v = moved[k];
     if (scratch_[v] != Vec3::Zero()) {
       offset_[v] += scratch_[v];
       ids.push_back(v);

@@ -38,12 +38,18 @@ void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>
 void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>& vertices,
                         std::vector<uint8_t>& mark, std::vector<int>& out, bool ascending) {
   out.clear();
-  for (int v : vertices)
+  // The vertices' rows are scattered (one patch per contact): a few rows ahead are prefetched.
+  constexpr size_t ahead = 4;
+  for (size_t k = 0; k < std::min(ahead, vertices.size()); ++k) __builtin_prefetch(adjacency.begin(vertices[k]));
+  for (size_t k = 0; k < vertices.size(); ++k) {
+    const int v = vertices[k];
+    if (k + ahead < vertices.size()) __builtin_prefetch(adjacency.begin(vertices[k + ahead]));
     for (const int* t = adjacency.begin(v); t != adjacency.end(v); ++t)
       if (!mark[*t]) {
         mark[*t] = 1;
         out.push_back(*t);
       }
+  }
   for (int t : out) mark[t] = 0;
   if (ascending) std::sort(out.begin(), out.end());
 }
@@ -195,8 +201,15 @@ void ThesisSweep::prepare(const std::vector<Vec3>& vertices, const std::vector<V
   }
   tets_.resize(n);
   // swept_volume_abs_thesis's loop: a moved vertex a's corner is displaced exactly when a < i.
+  // The moved vertices lie scattered over the wall (one patch per contact) and their triangles and
+  // corners are rarely in cache: the next vertex's triangles are prefetched while this one's are
+  // listed.
   Tet* out = tets_.data();
-  for (int i : moved)
+  for (size_t m = 0; m < moved.size(); ++m) {
+    const int i = moved[m];
+    if (m + 1 < moved.size())
+      for (const int* t = adjacency.begin(moved[m + 1]); t != adjacency.end(moved[m + 1]); ++t)
+        __builtin_prefetch(&triangles[*t]);
     for (const int* t = adjacency.begin(i); t != adjacency.end(i); ++t, ++out) {
       const Vec3i& tri = triangles[*t];
       for (int k = 0; k < 3; ++k) {
@@ -210,6 +223,7 @@ void ThesisSweep::prepare(const std::vector<Vec3>& vertices, const std::vector<V
       }
       out->apex = 2 * i + 1;
     }
+  }
   for (int v : corners_) mark_[v] = 0;
   for (int i : moved) mark_[i] = 0;
 }
