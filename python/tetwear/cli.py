@@ -5,7 +5,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+# numpy's OpenBLAS keeps a pool of threads that spin for a while after every call; the command's
+# arrays are small, and on a machine with few cores those threads take cycles and cache from the
+# engine's own (OpenMP) threads. Set before numpy is first imported; an explicit setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from . import __version__
 from .errors import TetwearError
