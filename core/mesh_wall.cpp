@@ -12,7 +12,7 @@ MeshWall::MeshWall(std::vector<Vec3> vertices, std::vector<Vec3i> triangles, con
 }
 
 void MeshWall::touches(const Vec3& x, double r, std::vector<WallTouch>& out) const {
-  if (motion_.is_static()) {  // body frame = world frame
+  if (pose_is_identity()) {  // body frame = world frame
     mesh_.touches(x, r, out);
     return;
   }

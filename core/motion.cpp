@@ -73,4 +73,17 @@ Pose Motion::pose(double t) const {
   return p;
 }
 
+Pose compose(const Pose& m, const BodyFrame& f) {
+  // x_world = c_m + R_m (c_f + R_f (x_b - c_f) - c_m) + t_m
+  //         = c_f + R_m R_f (x_b - c_f) + [(I - R_m)(c_m - c_f) + t_m]: a pose about c_f.
+  Pose p;
+  const Vec3 arm = m.centre - f.centre;
+  p.centre = f.centre;
+  p.rotation = m.rotation * f.rotation;
+  p.translation = arm - m.rotation * arm + m.translation;
+  p.velocity = m.velocity - m.angular_velocity.cross(m.rotation * arm);  // d/dt of the translation
+  p.angular_velocity = m.angular_velocity;
+  return p;
+}
+
 }  // namespace tw

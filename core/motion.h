@@ -26,6 +26,20 @@ struct Pose {
   Vec3 velocity_at(const Vec3& x) const { return velocity + angular_velocity.cross(x - centre - translation); }
 };
 
+// A wall's body frame in its rest frame: x_rest = centre + rotation (x_body - centre). A meshed
+// wall's placement rotation lives here rather than in its vertices, so that its mesh is indexed in
+// the frame it was authored in: a face that is flat and axis-aligned there (a tilted screen bar's
+// top face) keeps tight boxes and flat cells in the contact grid instead of the loose boxes of a
+// rotated triangle (DESIGN: the cost of a contact query follows the triangles it must look at).
+struct BodyFrame {
+  Mat3 rotation = Mat3::Identity();
+  Vec3 centre = Vec3::Zero();
+  bool is_identity() const { return rotation == Mat3::Identity(); }
+};
+
+// The pose of a body frame carried by a motion's pose (body -> rest -> world).
+Pose compose(const Pose& motion_pose, const BodyFrame& frame);
+
 // Translation offset as a function of time along a fixed direction. A small registry keyed by name.
 struct TranslationLaw {
   virtual ~TranslationLaw() = default;

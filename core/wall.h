@@ -38,14 +38,24 @@ class Wall {
   virtual std::string kind() const = 0;
 
   // Called once per step, before contact detection, with the time of the force evaluation.
-  void set_time(double t) { pose_ = motion_.pose(t); }
+  void set_time(double t) { pose_ = pose_at(t); }
   const Pose& pose() const { return pose_; }
   void set_motion(const Motion& m) {
     motion_ = m;
-    pose_ = m.pose(0.0);
+    pose_ = pose_at(0.0);
     on_motion_changed();
   }
   const Motion& motion() const { return motion_; }
+  // The body frame in the rest frame (identity unless the wall's placement rotation was kept out
+  // of its geometry); the motion then moves the rest frame.
+  void set_body_frame(const BodyFrame& f) {
+    frame_ = f;
+    pose_ = pose_at(0.0);
+    on_motion_changed();
+  }
+  const BodyFrame& body_frame() const { return frame_; }
+  // Body frame = world frame at all times: a wall may then skip the frame change.
+  bool pose_is_identity() const { return motion_.is_static() && frame_.is_identity(); }
 
   // Appends the contact patches of a sphere centred at x (world) with radius r: at most one per
   // contiguous patch. Must be thread-safe (called concurrently for different spheres).
@@ -87,7 +97,11 @@ class Wall {
 
  protected:
   virtual void on_motion_changed() {}  // lets a wall cache what depends on its motion
+  Pose pose_at(double t) const {
+    return frame_.is_identity() ? motion_.pose(t) : compose(motion_.pose(t), frame_);
+  }
   Motion motion_;
+  BodyFrame frame_;
   Pose pose_;
 };
 

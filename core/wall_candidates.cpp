@@ -48,7 +48,7 @@ void WallCandidates::build(const Particles& p, const Walls& walls, double skin) 
     r.pose = wall.pose();
     r.change = wall.surface_change();
     const bool rotating = wall.motion().angular_speed_rad_s != 0.0;
-    r.extent = wall.extent_about(wall.motion().centre);
+    r.extent = wall.extent_about(wall.pose().centre);  // travel() rotates about the pose centre
     // A rotating unbounded wall would need a rebuild every step: it is queried every step instead.
     r.tracked = w < kTracked && wall.has_reach_test() && (!rotating || std::isfinite(r.extent));
     if (!r.tracked && w < kTracked) always |= uint64_t(1) << w;

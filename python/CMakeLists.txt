@@ -6,7 +6,13 @@ execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
   OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
 find_package(nanobind CONFIG REQUIRED)
 
-nanobind_add_module(_core NB_STATIC
+# A Release build strips the extension; -DTETWEAR_NOSTRIP=ON keeps its symbols for profilers.
+option(TETWEAR_NOSTRIP "Keep the extension's symbols (for perf)" OFF)
+set(_nb_strip "")
+if(TETWEAR_NOSTRIP)
+  set(_nb_strip NOSTRIP)
+endif()
+nanobind_add_module(_core NB_STATIC ${_nb_strip}
   src/module.cpp
   src/bind_core.cpp
   src/bind_mesh.cpp

@@ -120,6 +120,14 @@ void SurfaceWall::set_periodic_companions(const std::vector<std::pair<int, int>>
 int SurfaceWall::find_periodic_companions(int axis, double period_m, double tolerance_m) {
   if (axis < 0 || axis > 2) throw std::invalid_argument("surface wall: periodic axis must be 0, 1 or 2");
   if (!(period_m > 0.0)) throw std::invalid_argument("surface wall: periodic length must be > 0");
+  Vec3 shift = Vec3::Zero();
+  shift[axis] = period_m;
+  return find_periodic_companions(shift, tolerance_m);
+}
+
+int SurfaceWall::find_periodic_companions(const Vec3& shift, double tolerance_m) {
+  if (!(shift.norm() > 0.0) || !shift.allFinite())
+    throw std::invalid_argument("surface wall: periodic shift must be finite and non-zero");
   if (!(tolerance_m > 0.0)) throw std::invalid_argument("surface wall: companion tolerance must be > 0");
   // Hash the vertices on a grid of cell size 2 tol; a companion's shifted position lies in one of
   // the 27 cells around the looked-up one.
@@ -137,8 +145,6 @@ int SurfaceWall::find_periodic_companions(int axis, double period_m, double tole
   for (int v = 0; v < static_cast<int>(x.size()); ++v) grid.emplace(key(x[v], 0, 0, 0), v);
   std::vector<std::pair<int, int>> pairs = pairs_;
   int added = 0;
-  Vec3 shift = Vec3::Zero();
-  shift[axis] = period_m;
   for (int a = 0; a < static_cast<int>(x.size()); ++a) {
     const Vec3 y = x[a] + shift;
     int best = -1;

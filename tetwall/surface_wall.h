@@ -69,8 +69,11 @@ class SurfaceWall final : public Wall {
   // form one group (e.g. the four corners of a doubly periodic plate); every member of a group
   // moves by the sum of the group's displacements, summed once per update.
   void set_periodic_companions(const std::vector<std::pair<int, int>>& pairs);
-  // Adds the pairs found by matching positions: x_b = x_a + period_m * e_axis within tolerance_m
-  // (body-frame axis 0, 1 or 2). Returns the number of pairs added.
+  // Adds the pairs found by matching positions: x_b = x_a + shift_m within tolerance_m (body
+  // frame: a world period vector turned into it when the wall keeps its placement rotation).
+  // Returns the number of pairs added.
+  int find_periodic_companions(const Vec3& shift_m, double tolerance_m);
+  // The same for the period along body-frame axis 0, 1 or 2.
   int find_periodic_companions(int axis, double period_m, double tolerance_m);
   const std::vector<std::pair<int, int>>& periodic_companions() const { return pairs_; }
 

@@ -84,6 +84,25 @@ void bind_core(nb::module_& m) {
   nb::class_<Wall>(m, "Wall")
       .def_prop_ro("kind", &Wall::kind)
       .def("set_motion", &Wall::set_motion, "motion"_a)
+      .def("set_body_frame",
+           [](Wall& w, const std::array<Arr3, 3>& rotation, Arr3 centre) {
+             BodyFrame f;
+             for (int i = 0; i < 3; ++i)
+               for (int j = 0; j < 3; ++j) f.rotation(i, j) = rotation[i][j];
+             if (!((f.rotation.transpose() * f.rotation - Mat3::Identity()).norm() < 1e-12) ||
+                 !(f.rotation.determinant() > 0.0))
+               throw std::invalid_argument("body frame: the rotation must be a proper orthogonal 3x3 matrix");
+             f.centre = vec(centre);
+             w.set_body_frame(f);
+           },
+           "rotation"_a, "centre"_a,
+           "the body frame in the rest frame: x_rest = centre + rotation (x_body - centre); rotation as 3 rows")
+      .def_prop_ro("body_frame", [](const Wall& w) {
+        const BodyFrame& f = w.body_frame();
+        nb::list rows;
+        for (int i = 0; i < 3; ++i) rows.append(nb::make_tuple(f.rotation(i, 0), f.rotation(i, 1), f.rotation(i, 2)));
+        return nb::make_tuple(rows, arr(f.centre));
+      }, "(rotation rows, centre) of the body frame in the rest frame")
       .def("set_time", &Wall::set_time, "t"_a)
       .def_prop_ro("wearable", &Wall::wearable)
       .def("touches", [](const Wall& w, Arr3 x, double r) {

@@ -293,6 +293,7 @@ class Scene:
             ctx = BuildContext(self, i, t)
             wall = WALL_BUILDERS[t["type"]].build(t, ctx)
             ctx.check_placement_used(t["type"])
+            ctx.apply_body_frame(wall)
             m = t["motion"]
             if m["law"] != "none" or m["angular_speed_rad_s"] != 0 or m["initial_angle_rad"] != 0:
                 motion = _call(self, f"walls[{i}].motion", "a valid motion", lambda: _motion(c, m))

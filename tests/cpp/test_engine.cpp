@@ -225,6 +225,84 @@ TEST(Motion, ScreenJerkIsContinuousAndPeriodic) {
   EXPECT_NEAR(m.pose(period * M_PI / (M_PI + 0.2 * M_PI)).translation.x(), 0.02, 1e-9);  // peak 2A
 }
 
+// A wall that keeps its placement rotation in a body frame: its pose must carry a body point to
+// the world exactly as the two maps applied in turn (frame, then motion), and its velocity must be
+// the time derivative of that world point (checked by central differences: O(h^2) = 1e-12 relative
+// error for h = 1e-6 s on motions of unit time scale, so a tolerance of 1e-7 m/s is loose).
+TEST(Motion, BodyFrameComposesWithARotatingTranslatingMotion) {
+  Motion m;
+  m.law = make_translation_law("sine", 0.02, 3.0, 0, 0);
+  m.direction = Vec3(1, 2, -1).normalized();
+  m.centre = Vec3(0.3, -0.2, 0.5);
+  m.axis = Vec3(0.2, 1, 0.4).normalized();
+  m.angular_speed_rad_s = 2.5;
+  m.initial_angle_rad = 0.4;
+  BodyFrame f;
+  f.rotation = Eigen::AngleAxisd(0.2617993877991494, Vec3(0.1, 1, -0.3).normalized()).toRotationMatrix();
+  f.centre = Vec3(-0.1, 0.04, 0.5);
+  auto world = [&](const Vec3& xb, double t) {
+    const Vec3 rest = f.centre + f.rotation * (xb - f.centre);
+    return m.pose(t).to_world(rest);
+  };
+  const Vec3 xb(0.75, 0.01, 0.012);
+  for (double t : {0.0, 0.013, 0.2, 1.7}) {
+    const Pose p = compose(m.pose(t), f);
+    const Vec3 xw = world(xb, t);
+    EXPECT_LT((p.to_world(xb) - xw).norm(), 1e-15);
+    EXPECT_LT((p.to_body(xw) - xb).norm(), 1e-15);
+    EXPECT_LT((p.dir_to_world(Vec3::UnitZ()) - m.pose(t).rotation * f.rotation * Vec3::UnitZ()).norm(), 1e-15);
+    const double h = 1e-6;
+    const Vec3 fd = (world(xb, t + h) - world(xb, t - h)) / (2 * h);
+    EXPECT_LT((p.velocity_at(xw) - fd).norm(), 1e-7) << "t = " << t;
+  }
+  // Without a motion rotation the frame only rotates: the translation is the motion's own.
+  Motion slide;
+  slide.law = make_translation_law("linear", 0, 0, 0.5, 0);
+  const Pose q = compose(slide.pose(0.2), f);
+  EXPECT_EQ(q.translation, slide.pose(0.2).translation);
+  EXPECT_EQ(q.velocity, slide.pose(0.2).velocity);
+}
+
+// The same tilted face as a wall with rotated vertices and as a wall whose frame holds the
+// rotation: the same contacts in the world (to rounding of the two frame changes, 1e-15 m).
+TEST(Motion, WallWithABodyFrameTouchesAsItsRotatedGeometry) {
+  BodyFrame f;
+  f.rotation = Eigen::AngleAxisd(0.2617993877991494, Vec3::UnitY()).toRotationMatrix();
+  f.centre = Vec3(0, 0.04, 0.5);
+  HalfSpaceWall framed({{Vec3(0, 0, 1), 0.512}});  // the bar top face z = 0.012 above its centre
+  framed.set_body_frame(f);
+  const Vec3 n = f.rotation * Vec3::UnitZ();
+  const Vec3 p0 = f.centre + f.rotation * Vec3(0, 0, 0.012);
+  HalfSpaceWall placed({{n, n.dot(p0)}});
+  {  // no motion: the frame alone must still be applied (the wall is not "static")
+    std::vector<WallTouch> a, b;
+    const Vec3 x = p0 + 0.024 * n;
+    framed.touches(x, 0.025, a);
+    placed.touches(x, 0.025, b);
+    ASSERT_EQ(a.size(), 1u);
+    ASSERT_EQ(b.size(), 1u);
+    EXPECT_LT((a[0].point - b[0].point).norm(), 1e-15);
+  }
+  Motion m;
+  m.law = make_translation_law("screen_jerk", 0.01, 3.0, 0, 0.2 * M_PI);
+  framed.set_motion(m);
+  placed.set_motion(m);
+  for (double t : {0.0, 0.05, 0.11}) {
+    framed.set_time(t);
+    placed.set_time(t);
+    const Vec3 x = p0 + 0.1 * (f.rotation * Vec3::UnitX()) + m.pose(t).translation + 0.024 * n;  // 0.1 m along the face
+    std::vector<WallTouch> a, b;
+    framed.touches(x, 0.025, a);
+    placed.touches(x, 0.025, b);
+    ASSERT_EQ(a.size(), 1u);
+    ASSERT_EQ(b.size(), 1u);
+    EXPECT_NEAR(a[0].overlap, b[0].overlap, 1e-15);
+    EXPECT_LT((a[0].normal - b[0].normal).norm(), 1e-15);
+    EXPECT_LT((a[0].point - b[0].point).norm(), 1e-15);
+    EXPECT_LT((framed.pose().velocity_at(a[0].point) - placed.pose().velocity_at(b[0].point)).norm(), 1e-15);
+  }
+}
+
 TEST(Boundaries, InsertionFillsWithoutOverlapAndDeletionRemoves) {
   SimulationParams p;
   p.contact.collision_time_s = 1e-3;

@@ -294,6 +294,40 @@ def test_mesh_wall_from_file_with_placement(core, tmp_path):
     assert np.allclose(sorted(map(tuple, v)), sorted([(0, 0, 0.2), (0, 1, 0.2), (-1, 0, 0.2)]), atol=1e-15)
 
 
+def test_tilted_mesh_wall_keeps_its_rotation_in_its_pose(core):
+    """A meshed wall's placement rotation lives in its pose, not its vertices, so that a face
+    authored axis-aligned stays in an axis plane of the contact index (the screen bars' top
+    faces). Contacts must be those of the same face with its vertices rotated by hand, to the
+    rounding of the frame change (1e-15 m), and the world surface must be the placed one."""
+    angle = math.radians(15.0)
+    axis = [0.0, 1.0, 0.0]
+    quad = np.array([[-0.2, -0.1, 0.012], [0.2, -0.1, 0.012], [0.2, 0.1, 0.012], [-0.2, 0.1, 0.012]])
+    tris = [[0, 1, 2], [0, 2, 3]]
+    from tetwear.walls.base import rotation_matrix
+    R = rotation_matrix(axis, angle)
+    T, C = np.array([0.0, 0.04, 0.5]), np.array([0.1, 0.0, 0.3])
+    placed_quad = C + (quad - C) @ R.T + T
+    d = minimal()
+    d["walls"] = [{"type": "mesh", "vertices": quad.tolist(), "triangles": tris,
+                   "placement": {"rotation_axis": axis, "rotation_angle_rad": angle, "translate_m": T.tolist(),
+                                 "rotation_centre_m": C.tolist()}},
+                  {"type": "mesh", "vertices": placed_quad.tolist(), "triangles": tris}]
+    model = Scene.from_dict(d).build()
+    framed, placed = model.walls
+    # body frame: the file's orientation (top face in the plane z = const), shifted by R^T T
+    vb = np.asarray(framed.mesh.vertices)
+    assert np.ptp(vb[:, 2]) == 0.0
+    np.testing.assert_allclose(np.asarray(framed.surface()[0]), placed_quad, atol=1e-15)
+    n = R @ [0.0, 0.0, 1.0]
+    for u, v, h in ((0.0, 0.0, 0.02), (0.13, -0.05, 0.024), (-0.19, 0.09, 0.01)):
+        x = C + R @ (np.array([u, v, 0.012]) - C) + T + h * n
+        a, b = framed.touches(tuple(x), 0.025), placed.touches(tuple(x), 0.025)
+        assert len(a) == len(b) == 1
+        assert a[0]["overlap"] == pytest.approx(b[0]["overlap"], abs=1e-15)
+        np.testing.assert_allclose(a[0]["normal"], b[0]["normal"], atol=1e-15)
+        np.testing.assert_allclose(a[0]["point"], b[0]["point"], atol=1e-15)
+
+
 def test_hertz_time_step_is_the_engines_default(core):
     d = minimal(contact={"model": "hertz_mindlin", "youngs_modulus_pa": 1e8})
     s = Scene.from_dict(d)

@@ -1,6 +1,8 @@
 """The triangle-surface wear wall from Python: kernels on numpy arrays, the dynamic sliding sphere
 (DESIGN section 7) through the engine, checkpoints, the scene builder and the convergence study."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -174,6 +176,26 @@ def test_scene_builds_a_surface_wall_with_companions():
     st = wall.stats()
     assert st["updates"] > 0
     assert st["swept_applied_m3"] == pytest.approx(st["target_applied_m3"], rel=1e-9)
+
+
+def test_companions_found_across_a_rotated_placement():
+    """A plate turned 90 degrees about z keeps its rotation in its body frame (vertices in the
+    file's orientation): the scene's periodic x is the plate's body -y there, and the companions
+    are the same vertex pairs as for the unturned plate periodic in y."""
+    plate = {"plate_size_m": [0.3, 0.2]}
+    turned = Scene.from_dict(scene_dict(**plate, placement={"rotation_axis": [0, 0, 1],
+                                                            "rotation_angle_rad": math.pi / 2})).build()
+    d = scene_dict(**plate)
+    d["domain"] = {"periodic": {"y": [-0.1, 0.1]}}
+    plain = Scene.from_dict(d).build()
+    a, b = turned.walls[0], plain.walls[0]
+    assert a.periodic_companions.shape == (11, 2)
+    pairs = lambda w: sorted(map(tuple, np.sort(w.periodic_companions, axis=1)))   # unordered pairs
+    assert pairs(a) == pairs(b)
+    # the body frame is the plate's own: vertices unrotated, the world surface turned
+    np.testing.assert_array_equal(a.vertices(), b.vertices())
+    v = np.asarray(a.surface()[0])
+    assert np.ptp(v[:, 0]) == pytest.approx(0.2, abs=1e-12) and np.ptp(v[:, 1]) == pytest.approx(0.3, abs=1e-12)
 
 
 @pytest.mark.parametrize("wall, key", [

@@ -55,7 +55,9 @@ MOTION = Table(
 PLACEMENT = Table(
     doc="Static placement of the wall's geometry, applied once when it is built: "
         "x = centre + R (scale x_file - centre) + translate_m, R a rotation by rotation_angle_rad about "
-        "rotation_axis through rotation_centre_m (for example the screen's 15 degree tilt about y).",
+        "rotation_axis through rotation_centre_m (for example the screen's 15 degree tilt about y). "
+        "Meshed walls (mesh, surface, tet) keep R in their pose and their vertices in the file's "
+        "orientation, so that faces authored axis-aligned stay so in the contact index.",
     fields=[
         Field("scale", Number(gt=0), 1.0, "uniform scale of the file's coordinates (0.001 for mm files)"),
         Field("rotation_axis", Vector(nonzero=True), (0.0, 0.0, 1.0), "rotation axis (normalised)"),
@@ -121,6 +123,7 @@ class BuildContext:
         self.name = table.get("name") or f"wall{index}"
         self._placement = Placement.from_table(table["placement"])
         self._placement_used = False
+        self._frame_kept = False
 
     @property
     def core(self):
@@ -151,6 +154,34 @@ class BuildContext:
         self._placement_used = True
         return self._placement.directions(n)
 
+    def place_in_body_frame(self, x) -> np.ndarray:
+        """File coordinates -> the body frame of a meshed wall that keeps the placement's rotation in
+        its pose instead of its vertices (#N x 3 float64): x_body = scale x + R^T translate, so that
+        rest-frame points are centre + R (x_body - centre), exactly the placement. A mesh authored
+        with axis-aligned faces is then indexed with them axis-aligned, however it is tilted (tight
+        boxes and flat cells in the contact grid). The scene hands body_frame() to the wall."""
+        self._placement_used = True
+        self._frame_kept = True
+        pl = self._placement
+        x = np.asarray(x, dtype=float).reshape(-1, 3)
+        if self.body_frame() is None:
+            return x.copy() if pl.is_identity() else pl.scale * x + pl.translate
+        return pl.scale * x + pl.rotation.T @ pl.translate
+
+    def body_frame(self):
+        """(rotation R, centre) that a wall built with place_in_body_frame needs, or None when the
+        placement does not rotate (its body frame is then the rest frame)."""
+        pl = self._placement
+        if np.array_equal(pl.rotation, np.eye(3)):
+            return None
+        return pl.rotation, pl.centre
+
+    def body_vector(self, v) -> np.ndarray:
+        """A rest-frame vector (a periodic shift) in that body frame: R^T v."""
+        v = np.asarray(v, dtype=float)
+        frame = self.body_frame() if self._frame_kept else None
+        return v.copy() if frame is None else frame[0].T @ v
+
     @property
     def placement(self) -> Placement:
         self._placement_used = True
@@ -159,6 +190,12 @@ class BuildContext:
     def fail(self, key: str, expected: str, got: Any = None, hint: str | None = None):
         """Raises SceneError for a key of this wall, e.g. ctx.fail("file", "a closed surface")."""
         Where(self.file, f"{self.key}.{key}" if key else self.key).fail(expected, got, hint)
+
+    def apply_body_frame(self, wall):
+        """Gives a wall built in its body frame (place_in_body_frame) the placement's rotation."""
+        frame = self.body_frame() if self._frame_kept else None
+        if frame is not None:
+            wall.set_body_frame(frame[0].tolist(), tuple(float(c) for c in frame[1]))
 
     def check_placement_used(self, type_name: str):
         if not self._placement.is_identity() and not self._placement_used:

@@ -44,7 +44,7 @@ def build(table, ctx):
     else:
         vertices = np.asarray(table["vertices"], float)
         triangles = np.asarray(table["triangles"], dtype=np.int64)
-    vertices = ctx.place_points(vertices)   # rotation and positive scale keep the orientation
+    vertices = ctx.place_in_body_frame(vertices)   # the rotation goes into the pose (scene.py)
     options = {k: table[k] for k in ("cell_size_m", "patch_angle_rad") if table[k] is not None}
     key = "file" if table["file"] is not None else "triangles"
     try:

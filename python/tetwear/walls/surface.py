@@ -45,7 +45,7 @@ def _check(values, where):
 @wall_type(
     "surface",
     doc="Triangle-surface wear wall (thesis chapter 5): vertices move so the swept volume matches the "
-        "debris. Body frame = the placed geometry.",
+        "debris. Body frame: the geometry's own orientation, scaled and shifted ([walls.placement]).",
     fields=[
         Field("structured", String(STRUCTURED), ABSENT,
               "a structured mesh of a reference shape in its body frame: grizzly_bar (surface_meshes."
@@ -82,7 +82,7 @@ def _check(values, where):
 def build(table, ctx):
     c = ctx.core
     vertices, triangles = _geometry(table, ctx)
-    vertices = np.ascontiguousarray(ctx.place_points(vertices))   # rotation, positive scale: same winding
+    vertices = np.ascontiguousarray(ctx.place_in_body_frame(vertices))   # positive scale: same winding
     triangles = np.ascontiguousarray(triangles, dtype=np.int32)
     _check_triangles(vertices, triangles, ctx, _source_key(table))
     try:
@@ -98,7 +98,9 @@ def build(table, ctx):
         for axis, name in enumerate("xyz"):
             bounds = ctx.scene.domain["periodic"][name]
             if bounds is not None:
-                wall.find_periodic_companions(axis, float(bounds[1] - bounds[0]), table["companion_tolerance_m"])
+                shift = np.zeros(3)
+                shift[axis] = float(bounds[1] - bounds[0])
+                wall.find_periodic_companions_shift(tuple(ctx.body_vector(shift)), table["companion_tolerance_m"])
     return wall
 
 

@@ -19,7 +19,7 @@ MODES = ("remove", "collapse")
 @wall_type(
     "tet",
     doc="Tetrahedral volume wall: elements removed (mode = \"remove\") or collapsed (\"collapse\") as "
-        "debris accumulates; exposed surface = contact geometry. Body frame = the placed mesh.",
+        "debris accumulates; exposed surface = contact geometry. Body frame: the mesh's own orientation, scaled and shifted ([walls.placement]).",
     fields=[
         Field("geo", FilePath((".geo", ".msh")), REQUIRED,
               "a .geo (meshed now with gmsh) or .msh file with tetrahedra; physical surfaces "
@@ -45,7 +45,7 @@ def build(table, ctx):
     except InputError as e:
         ctx.fail("geo", "a file gmsh can mesh into valid tetrahedra", str(path), str(e))
         raise  # not reached: ctx.fail raises
-    nodes = np.ascontiguousarray(ctx.place_points(mesh.nodes), dtype=np.float64)  # rotation, positive scale
+    nodes = np.ascontiguousarray(ctx.place_in_body_frame(mesh.nodes), dtype=np.float64)  # positive scale
     try:
         return c.TetWall(nodes, _ints(mesh.tets, 4), _ints(mesh.anchor_faces, 3), _ints(mesh.nowear_faces, 3),
                          mode=table["mode"], update_interval_steps=table["update_interval_steps"],
