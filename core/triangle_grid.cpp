@@ -395,7 +395,7 @@ void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
     e.tri = t;
     quantise_box(place.held_lo, place.held_hi, base, size, e.lo, e.hi);
     nodes_[n].push(e);
-    if (!bulk_) recompute_flat(n, c, geom);
+    update_flat(n, c, g, geom);  // t in no axis plane: not flat, without looking at the others
     for (int a = 0; a < 3; ++a) {
       nodes_[n].lo[a] = std::min(nodes_[n].lo[a], frac_down(e.lo[a] / kQuant));
       nodes_[n].hi[a] = std::max(nodes_[n].hi[a], frac_up(e.hi[a] / kQuant));
@@ -428,7 +428,23 @@ void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
   });
 }
 
-void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom) {
+void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom, const TriangleCorners* reinserted) {
+  // A cell that t comes back to in no axis plane is not flat after the insertion, whatever the
+  // others are (update_flat): its flag needs no recomputation here. That recomputation is what
+  // wear's first move of a pristine face triangle would cost: the others still lie in the plane,
+  // so it would clip every one of them to the cell.
+  Range back{};
+  uint64_t back_cells = 0;
+  if (reinserted && !bulk_ && !in_axis_plane(*reinserted)) {
+    Vec3 lo, hi;
+    double slack;
+    back = registered_range(*reinserted, lo, hi, slack);
+    if (back.count() <= kMoveCells) back_cells = cells_of(back, *reinserted, slack);
+  }
+  auto comes_back = [&](int64_t i, int64_t j, int64_t k) {
+    return back_cells != 0 && i >= back.lo[0] && i <= back.hi[0] && j >= back.lo[1] && j <= back.hi[1] &&
+           k >= back.lo[2] && k <= back.hi[2] && (back_cells & range_bit(back, i, j, k)) != 0;
+  };
   for_each_registered_cell(t, g, [&](int64_t i, int64_t j, int64_t k, const int64_t* c) {
     const int n = find_cell(0, i, j, k);
     if (n < 0) return;
@@ -443,7 +459,7 @@ void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom) {
       destroy(0, i, j, k, n);
     } else {
       recompute_box(n, 0, c);
-      if (!bulk_) recompute_flat(n, c, geom);
+      if (!bulk_ && !comes_back(i, j, k)) recompute_flat(n, c, geom);
     }
     // Ancestors: drop the ones left empty, shrink the others' boxes until one is unchanged.
     for (int l = 1; l < levels_; ++l) {
@@ -531,7 +547,7 @@ bool TriangleGrid::move(int t, const TriangleCorners& before, const TriangleCorn
   for (int a = 0; a < 3 && same; ++a) same = place.lo[a] == R.lo[a] && place.hi[a] == R.hi[a];
   if (same) same = cells_of(R, after, slack) == place.cells;
   if (!same) {  // t changes cells: re-bin it
-    erase(t, before, geom);
+    erase(t, before, geom, &after);
     insert(t, after, geom);
     ++moves_rebinned_;
     return false;

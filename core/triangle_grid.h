@@ -56,7 +56,9 @@ class TriangleGrid {
   // std::length_error if it lies too far from the origin for the cell keys.
   void insert(int t, const TriangleCorners& g, Geometry geom);
   // Removes t; g must be the geometry it was inserted with (geom: the others' current corners).
-  void erase(int t, const TriangleCorners& g, Geometry geom);
+  // reinserted: the corners t is inserted with next (move's re-binning), whose cells' flat flags
+  // that insertion settles.
+  void erase(int t, const TriangleCorners& g, Geometry geom, const TriangleCorners* reinserted = nullptr);
   // Gives t, registered with corners `before`, the corners `after` (geom: every triangle's current
   // corners, t's being `after`). Wear moves vertices by nanometres every step, so the common case
   // must cost next to nothing. A triangle in no axis-aligned plane is registered with a slack of

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -327,6 +328,10 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
     Record& rec = rec_[t];
     const TriangleCorners old = rec.g;
     refresh_geometry(rec);  // its vertex ids are in the record: no look-up of the triangle
+    // Corners unchanged (a wear step smaller than the coordinates' rounding, or a triangle of the
+    // caller's list whose vertices did not move): the index has nothing to update. For a face in
+    // an axis plane it would otherwise re-check its cells' flatness, clipping every triangle there.
+    if (std::memcmp(&old, &rec.g, sizeof(TriangleCorners)) == 0) continue;
     if (TriangleGrid::may_skip_move(rec.slack, rec.travel, old, rec.g)) {
       ++moves_skipped_;
       continue;
