@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -331,7 +330,7 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
     // Corners unchanged (a wear step smaller than the coordinates' rounding, or a triangle of the
     // caller's list whose vertices did not move): the index has nothing to update. For a face in
     // an axis plane it would otherwise re-check its cells' flatness, clipping every triangle there.
-    if (std::memcmp(&old, &rec.g, sizeof(TriangleCorners)) == 0) continue;
+    if (old.a == rec.g.a && old.b == rec.g.b && old.c == rec.g.c) continue;
     if (TriangleGrid::may_skip_move(rec.slack, rec.travel, old, rec.g)) {
       ++moves_skipped_;
       continue;

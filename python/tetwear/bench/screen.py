@@ -144,14 +144,14 @@ def run(args) -> int:
         on, off = by.get(f"{m}_wear_on"), by.get(f"{m}_wear_off")
         if on and off:
             ratio = on["cpu_ms_per_step"] / off["cpu_ms_per_step"]
-            figures[f"{m}_wear_on_over_off_cpu_ratio"] = ratio
+            figures[f"ratio_{m}_wear_on_over_off_cpu"] = ratio
             rows.append((f"{m} wear on / off", ratio, "x (CPU)"))
     if "surface" in models:
         base = by["surface_wear_on"]
         for n in SEGMENTS_ALONG:
             r = by["surface_wear_on"] if n == 180 else by[f"surface{n}_wear_on"]
-            figures[f"surface{n}_over_surface180_cpu_ratio"] = r["cpu_ms_per_step"] / base["cpu_ms_per_step"]
-            figures[f"surface{n}_over_surface180_triangle_ratio"] = r["bar_triangles"] / base["bar_triangles"]
+            figures[f"ratio_surface{n}_over_surface180_cpu"] = r["cpu_ms_per_step"] / base["cpu_ms_per_step"]
+            figures[f"ratio_surface{n}_over_surface180_triangles"] = r["bar_triangles"] / base["bar_triangles"]
             rows.append((f"surface {n} along / 180", r["cpu_ms_per_step"] / base["cpu_ms_per_step"],
                          f"x CPU time for {r['bar_triangles'] / base['bar_triangles']:.2f} x triangles"))
     figures["peak_rss_mb"] = peak_rss_mb()
