@@ -316,7 +316,7 @@ void Simulation::wall_contacts_of(size_t i, uint64_t candidates, const ContactPa
       h.overlap_offset = std::min(h.overlap_offset, c.overlap);  // shrinks as the sphere leaves
       g.overlap = c.overlap - h.overlap_offset;
       if (g.overlap <= 0.0) {
-        next.push_back({static_cast<int>(w), c.normal, h});
+        next.push_back({static_cast<int32_t>(w), 0, c.normal, h});
         continue;
       }
       g.rel_omega = P.omega[i] - pose.angular_velocity;
@@ -328,7 +328,7 @@ void Simulation::wall_contacts_of(size_t i, uint64_t candidates, const ContactPa
       s.wall_force[w] -= r.force_i;
       s.elastic += r.elastic_energy;
       ++s.contacts;
-      next.push_back({static_cast<int>(w), c.normal, h});
+      next.push_back({static_cast<int32_t>(w), 0, c.normal, h});
       if (record_[w]) {
         WallContactRecord wr;
         wr.wall = static_cast<int>(w);

@@ -114,10 +114,13 @@ class Simulation {
 
   // Wall contact histories, one small list per particle (kept in particle order).
   struct WallContactState {  // plain data: stored bit for bit in checkpoints
-    int wall;
+    int32_t wall;
+    int32_t unused = 0;   // explicit, zeroed padding: implicit padding would be written as garbage
     Vec3 normal;          // world normal at the last step, to follow a patch across triangles
     ContactHistory history;
   };
+  static_assert(sizeof(WallContactState) == 8 + sizeof(Vec3) + sizeof(ContactHistory),
+                "WallContactState is written as raw bytes: keep it padding-free");
   std::vector<std::vector<WallContactState>> wall_history_;
   std::vector<WallContactRecord> wall_records_;   // this step's wall contacts, particle order
   double total_debris_ = 0.0;

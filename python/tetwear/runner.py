@@ -25,7 +25,10 @@ from .progress import Progress
 from .scene import Scene, SceneSimulation
 from .stability import Monitor
 
-STATE_VERSION = 1
+# 2: a meshed wall's vertices (and a surface wall's offsets) are held in its body frame, which keeps
+# the placement's rotation out of them: a version-1 checkpoint of a rotated wall would resume with
+# its wear applied in the wrong frame, so it is refused.
+STATE_VERSION = 2
 
 
 class Run:
