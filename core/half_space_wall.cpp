@@ -33,14 +33,14 @@ bool inside_all(const std::vector<HalfSpace>& faces, const Vec3& y, size_t skip_
 
 bool HalfSpaceWall::may_reach(const Vec3& x_world, double reach) const {
   // The distance to a convex solid is at least its largest signed face-plane distance.
-  const Vec3 x = is_static_ ? x_world : pose_.to_body(x_world);
+  const Vec3 x = pose_is_identity() ? x_world : pose_.to_body(x_world);
   for (const HalfSpace& f : faces_)
     if (f.normal.dot(x) - f.offset >= reach) return false;
   return true;
 }
 
 void HalfSpaceWall::touches(const Vec3& x_world, double r, std::vector<WallTouch>& out) const {
-  if (faces_.size() == 1 && is_static_) {
+  if (faces_.size() == 1 && pose_is_identity()) {
     // The common case, a fixed plane: one signed distance.
     const HalfSpace& f = faces_[0];
     const double d = f.normal.dot(x_world) - f.offset;

@@ -26,9 +26,7 @@ class HalfSpaceWall final : public Wall {
   void surface(std::vector<Vec3>& vertices, std::vector<Eigen::Vector3i>& triangles) const override;
 
  private:
-  void on_motion_changed() override { is_static_ = pose_is_identity(); }
   std::vector<HalfSpace> faces_;
-  bool is_static_ = true;  // a fixed wall skips the frame change
   Vec3 box_lo_ = Vec3::Constant(-1.0), box_hi_ = Vec3::Constant(1.0);
 };
 

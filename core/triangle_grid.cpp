@@ -428,23 +428,9 @@ void TriangleGrid::insert(int t, const TriangleCorners& g, Geometry geom) {
   });
 }
 
-void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom, const TriangleCorners* reinserted) {
-  // A cell that t comes back to in no axis plane is not flat after the insertion, whatever the
-  // others are (update_flat): its flag needs no recomputation here. That recomputation is what
-  // wear's first move of a pristine face triangle would cost: the others still lie in the plane,
-  // so it would clip every one of them to the cell.
-  Range back{};
-  uint64_t back_cells = 0;
-  if (reinserted && !bulk_ && !in_axis_plane(*reinserted)) {
-    Vec3 lo, hi;
-    double slack;
-    back = registered_range(*reinserted, lo, hi, slack);
-    if (back.count() <= kMoveCells) back_cells = cells_of(back, *reinserted, slack);
-  }
-  auto comes_back = [&](int64_t i, int64_t j, int64_t k) {
-    return back_cells != 0 && i >= back.lo[0] && i <= back.hi[0] && j >= back.lo[1] && j <= back.hi[1] &&
-           k >= back.lo[2] && k <= back.hi[2] && (back_cells & range_bit(back, i, j, k)) != 0;
-  };
+void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom) { erase(t, g, geom, Range{}, 0); }
+
+void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom, const Range& back, uint64_t back_cells) {
   for_each_registered_cell(t, g, [&](int64_t i, int64_t j, int64_t k, const int64_t* c) {
     const int n = find_cell(0, i, j, k);
     if (n < 0) return;
@@ -459,7 +445,11 @@ void TriangleGrid::erase(int t, const TriangleCorners& g, Geometry geom, const T
       destroy(0, i, j, k, n);
     } else {
       recompute_box(n, 0, c);
-      if (!bulk_ && !comes_back(i, j, k)) recompute_flat(n, c, geom);
+      // A cell that t comes back to in no axis plane (back_cells, move's re-binning) is not flat
+      // after the insertion whatever the others are: no recomputation, which for a pristine flat
+      // cell would clip every other triangle to it.
+      const bool comes_back = back_cells != 0 && in_range(back, i, j, k) && (back_cells & range_bit(back, i, j, k));
+      if (!bulk_ && !comes_back) recompute_flat(n, c, geom);
     }
     // Ancestors: drop the ones left empty, shrink the others' boxes until one is unchanged.
     for (int l = 1; l < levels_; ++l) {
@@ -543,11 +533,12 @@ bool TriangleGrid::move(int t, const TriangleCorners& before, const TriangleCorn
   const Range R = registered_range(after, tlo, thi, slack);
   // The same cells as recorded? (The same range, then the same overlapped cells in it.) Equal
   // ranges also keep t within the cell keys' range, which insert() checked for the recorded one.
-  bool same = place.cells != 0;
+  // after_cells: the cells insert() would list t in (0 beyond kMoveCells, never recorded).
+  const uint64_t after_cells = R.count() <= kMoveCells ? cells_of(R, after, slack) : 0;
+  bool same = place.cells != 0 && after_cells == place.cells;
   for (int a = 0; a < 3 && same; ++a) same = place.lo[a] == R.lo[a] && place.hi[a] == R.hi[a];
-  if (same) same = cells_of(R, after, slack) == place.cells;
-  if (!same) {  // t changes cells: re-bin it
-    erase(t, before, geom, &after);
+  if (!same) {  // t changes cells: re-bin it; insert() settles the flat flags of its new cells
+    erase(t, before, geom, R, in_axis_plane(after) ? 0 : after_cells);
     insert(t, after, geom);
     ++moves_rebinned_;
     return false;

@@ -56,9 +56,7 @@ class TriangleGrid {
   // std::length_error if it lies too far from the origin for the cell keys.
   void insert(int t, const TriangleCorners& g, Geometry geom);
   // Removes t; g must be the geometry it was inserted with (geom: the others' current corners).
-  // reinserted: the corners t is inserted with next (move's re-binning), whose cells' flat flags
-  // that insertion settles.
-  void erase(int t, const TriangleCorners& g, Geometry geom, const TriangleCorners* reinserted = nullptr);
+  void erase(int t, const TriangleCorners& g, Geometry geom);
   // Gives t, registered with corners `before`, the corners `after` (geom: every triangle's current
   // corners, t's being `after`). Wear moves vertices by nanometres every step, so the common case
   // must cost next to nothing. A triangle in no axis-aligned plane is registered with a slack of
@@ -300,6 +298,12 @@ class TriangleGrid {
                             // recorded (range over kMoveCells cells)
     double slack = 0.0;     // m: t was registered grown by this (0 or kMoveSlack cells)
   };
+  static bool in_range(const Range& R, int64_t i, int64_t j, int64_t k) {
+    return i >= R.lo[0] && i <= R.hi[0] && j >= R.lo[1] && j <= R.hi[1] && k >= R.lo[2] && k <= R.hi[2];
+  }
+  // erase() for move's re-binning: the cells of range `back` marked in back_cells get t again
+  // next, in no axis plane, so insert() settles their flat flags.
+  void erase(int t, const TriangleCorners& g, Geometry geom, const Range& back, uint64_t back_cells);
   static uint64_t range_bit(const Range& R, int64_t i, int64_t j, int64_t k) {
     return uint64_t(1) << (((i - R.lo[0]) * (R.hi[1] - R.lo[1] + 1) + (j - R.lo[1])) * (R.hi[2] - R.lo[2] + 1) +
                            (k - R.lo[2]));

@@ -42,20 +42,18 @@ class Wall {
   const Pose& pose() const { return pose_; }
   void set_motion(const Motion& m) {
     motion_ = m;
-    pose_ = pose_at(0.0);
-    on_motion_changed();
+    frame_changed();
   }
   const Motion& motion() const { return motion_; }
   // The body frame in the rest frame (identity unless the wall's placement rotation was kept out
   // of its geometry); the motion then moves the rest frame.
   void set_body_frame(const BodyFrame& f) {
     frame_ = f;
-    pose_ = pose_at(0.0);
-    on_motion_changed();
+    frame_changed();
   }
-  const BodyFrame& body_frame() const { return frame_; }
-  // Body frame = world frame at all times: a wall may then skip the frame change.
-  bool pose_is_identity() const { return motion_.is_static() && frame_.is_identity(); }
+  // Body frame = world frame at all times: a wall may then skip the frame change (asked per
+  // sphere query, so it is kept rather than derived).
+  bool pose_is_identity() const { return pose_identity_; }
 
   // Appends the contact patches of a sphere centred at x (world) with radius r: at most one per
   // contiguous patch. Must be thread-safe (called concurrently for different spheres).
@@ -96,13 +94,18 @@ class Wall {
   virtual void load_state(StateReader& r) {}
 
  protected:
-  virtual void on_motion_changed() {}  // lets a wall cache what depends on its motion
-  Pose pose_at(double t) const {
-    return frame_.is_identity() ? motion_.pose(t) : compose(motion_.pose(t), frame_);
-  }
+  Pose pose_at(double t) const { return frame_identity_ ? motion_.pose(t) : compose(motion_.pose(t), frame_); }
   Motion motion_;
   BodyFrame frame_;
   Pose pose_;
+
+ private:
+  void frame_changed() {
+    frame_identity_ = frame_.is_identity();
+    pose_identity_ = frame_identity_ && motion_.is_static();
+    pose_ = pose_at(0.0);
+  }
+  bool frame_identity_ = true, pose_identity_ = true;
 };
 
 }  // namespace tw

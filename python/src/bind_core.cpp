@@ -97,12 +97,6 @@ void bind_core(nb::module_& m) {
            },
            "rotation"_a, "centre"_a,
            "the body frame in the rest frame: x_rest = centre + rotation (x_body - centre); rotation as 3 rows")
-      .def_prop_ro("body_frame", [](const Wall& w) {
-        const BodyFrame& f = w.body_frame();
-        nb::list rows;
-        for (int i = 0; i < 3; ++i) rows.append(nb::make_tuple(f.rotation(i, 0), f.rotation(i, 1), f.rotation(i, 2)));
-        return nb::make_tuple(rows, arr(f.centre));
-      }, "(rotation rows, centre) of the body frame in the rest frame")
       .def("set_time", &Wall::set_time, "t"_a)
       .def_prop_ro("wearable", &Wall::wearable)
       .def("touches", [](const Wall& w, Arr3 x, double r) {

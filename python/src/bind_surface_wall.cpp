@@ -106,7 +106,7 @@ void bind_surface_wall(nb::module_& m) {
       .def("find_periodic_companions", nb::overload_cast<int, double, double>(&SurfaceWall::find_periodic_companions),
            "axis"_a, "period_m"_a, "tolerance_m"_a = 1e-9,
            "adds pairs x_b = x_a + period e_axis (body frame); returns how many")
-      .def("find_periodic_companions_shift",
+      .def("find_periodic_companions",
            [](SurfaceWall& w, Arr3 shift, double tol) { return w.find_periodic_companions(vec(shift), tol); },
            "shift_m"_a, "tolerance_m"_a = 1e-9, "adds pairs x_b = x_a + shift_m (body frame); returns how many")
       .def_prop_ro("periodic_companions",

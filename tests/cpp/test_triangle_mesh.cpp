@@ -690,6 +690,26 @@ int expect_contacts_as_fresh(const TriangleMesh& a, const std::vector<int>& move
 // that cross cells, and moves out of and back into a flat plane, the index is consistent (audit:
 // every entry where and as insert() puts it, boxes holding their contents, flat flags exact) and the
 // contacts equal a fresh mesh's bit for bit, with and without the flat-cell shortcut.
+// Pristine triangles of a flat floor lifted out of the plane and across cells (re-binned): erase
+// leaves the flags of the cells they come back to for their insertion to settle, and recomputes the
+// others. The audit recomputes every flag from scratch.
+TEST(LocalUpdates, TrianglesLeavingFlatCellsClearTheirFlags) {
+  Arrays m = flat_square(40, 1.0, 0, 0, 0.1, true, 0.3, 3);
+  TriangleMesh mesh(m.v, m.t);
+  const double h = mesh.grid().cell_size();
+  const size_t flat0 = mesh.grid().flat_cell_count();
+  const size_t rebinned0 = mesh.grid().moves_rebinned();
+  std::mt19937_64 rng(7);
+  std::uniform_int_distribution<int> interior(0, 38);
+  for (int k = 0; k < 40; ++k) {
+    const int v = (1 + interior(rng)) * 41 + 1 + interior(rng);  // away from the floor's edge
+    mesh.move_vertex(v, mesh.vertex(v) + Vec3(0.45 * h, -0.45 * h, 0.05 * h));
+    ASSERT_EQ(audit(mesh), "") << "after moving vertex " << v;
+  }
+  EXPECT_GT(mesh.grid().moves_rebinned(), rebinned0 + 40);
+  EXPECT_LT(mesh.grid().flat_cell_count(), flat0);
+}
+
 TEST(LocalUpdates, InPlaceMovesMatchAFreshMesh) {
   Arrays m = flat_square(40, 1.0, 0, 0, 0.1, true, 0.3, 3);  // a floor: flat cells
   const size_t first = m.t.size();

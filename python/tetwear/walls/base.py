@@ -109,6 +109,17 @@ class Placement:
         n = np.asarray(n, dtype=float).reshape(-1, 3)
         return n @ self.rotation.T
 
+    def rotates(self) -> bool:
+        return not np.array_equal(self.rotation, np.eye(3))
+
+    def body_points(self, x) -> np.ndarray:
+        """File coordinates -> a body frame that leaves the rotation out: scale x + R^T translate,
+        so that points() = centre + R (body_points() - centre). Without a rotation, points()."""
+        if not self.rotates():
+            return self.points(x)
+        x = np.asarray(x, dtype=float).reshape(-1, 3)
+        return self.scale * x + self.rotation.T @ self.translate
+
 
 class BuildContext:
     """What a wall builder may use: the scene file and folder, the wall's index and key (for
@@ -156,31 +167,19 @@ class BuildContext:
 
     def place_in_body_frame(self, x) -> np.ndarray:
         """File coordinates -> the body frame of a meshed wall that keeps the placement's rotation in
-        its pose instead of its vertices (#N x 3 float64): x_body = scale x + R^T translate, so that
-        rest-frame points are centre + R (x_body - centre), exactly the placement. A mesh authored
+        its pose instead of its vertices (#N x 3 float64, Placement.body_points). A mesh authored
         with axis-aligned faces is then indexed with them axis-aligned, however it is tilted (tight
-        boxes and flat cells in the contact grid). The scene hands body_frame() to the wall."""
+        boxes and flat cells in the contact grid). The scene hands the rotation to the wall
+        (apply_body_frame)."""
         self._placement_used = True
-        self._frame_kept = True
-        pl = self._placement
-        x = np.asarray(x, dtype=float).reshape(-1, 3)
-        if self.body_frame() is None:
-            return x.copy() if pl.is_identity() else pl.scale * x + pl.translate
-        return pl.scale * x + pl.rotation.T @ pl.translate
-
-    def body_frame(self):
-        """(rotation R, centre) that a wall built with place_in_body_frame needs, or None when the
-        placement does not rotate (its body frame is then the rest frame)."""
-        pl = self._placement
-        if np.array_equal(pl.rotation, np.eye(3)):
-            return None
-        return pl.rotation, pl.centre
+        self._frame_kept = self._placement.rotates()
+        return self._placement.body_points(x)
 
     def body_vector(self, v) -> np.ndarray:
-        """A rest-frame vector (a periodic shift) in that body frame: R^T v."""
+        """A rest-frame vector (a periodic shift) in the wall's body frame: R^T v if it keeps the
+        rotation, else v."""
         v = np.asarray(v, dtype=float)
-        frame = self.body_frame() if self._frame_kept else None
-        return v.copy() if frame is None else frame[0].T @ v
+        return self._placement.rotation.T @ v if self._frame_kept else v.copy()
 
     @property
     def placement(self) -> Placement:
@@ -193,9 +192,9 @@ class BuildContext:
 
     def apply_body_frame(self, wall):
         """Gives a wall built in its body frame (place_in_body_frame) the placement's rotation."""
-        frame = self.body_frame() if self._frame_kept else None
-        if frame is not None:
-            wall.set_body_frame(frame[0].tolist(), tuple(float(c) for c in frame[1]))
+        if self._frame_kept:
+            pl = self._placement
+            wall.set_body_frame(pl.rotation.tolist(), tuple(float(c) for c in pl.centre))
 
     def check_placement_used(self, type_name: str):
         if not self._placement.is_identity() and not self._placement_used:

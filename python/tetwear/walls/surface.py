@@ -100,7 +100,7 @@ def build(table, ctx):
             if bounds is not None:
                 shift = np.zeros(3)
                 shift[axis] = float(bounds[1] - bounds[0])
-                wall.find_periodic_companions_shift(tuple(ctx.body_vector(shift)), table["companion_tolerance_m"])
+                wall.find_periodic_companions(tuple(ctx.body_vector(shift)), table["companion_tolerance_m"])
     return wall
 
 
