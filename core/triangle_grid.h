@@ -214,7 +214,7 @@ class TriangleGrid {
   // slack); the others, unless in an axis plane, are registered with this slack, as a fraction of
   // a cell (8 um for 8 mm cells: the wear of thousands of steps at a realistic wear rate).
   static constexpr int kMoveCells = 64;
-  static constexpr double kMoveSlack = 1.0 / 1024.0;
+  static constexpr double kMoveSlack = 1.0 / 16384.0;
 
   static uint64_t key(int level, int64_t i, int64_t j, int64_t k) {
     return (uint64_t(level) << (3 * kBits)) | (uint64_t(i + kOffset) << (2 * kBits)) |

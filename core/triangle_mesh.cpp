@@ -137,7 +137,7 @@ void TriangleMesh::refresh_geometry(Record& rec) {
   g.a = vertices_[rec.v[0]];
   g.b = vertices_[rec.v[1]];
   g.c = vertices_[rec.v[2]];
-  const Vec3 n = (g.b - g.a).cross(g.c - g.a);
+  const Vec3 n = cross(g.b - g.a, g.c - g.a);
   const double len = n.norm();
   const double longest2 = std::max({(g.b - g.a).squaredNorm(), (g.c - g.b).squaredNorm(), (g.a - g.c).squaredNorm()});
   // Zero area (or a sliver thinner than rounding can resolve): no face of its own; its edges belong
@@ -326,11 +326,12 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
     const int t = touched[k];
     Record& rec = rec_[t];
     const TriangleCorners old = rec.g;
-    refresh_geometry(rec);  // its vertex ids are in the record: no look-up of the triangle
     // Corners unchanged (a wear step smaller than the coordinates' rounding, or a triangle of the
-    // caller's list whose vertices did not move): the index has nothing to update. For a face in
-    // an axis plane it would otherwise re-check its cells' flatness, clipping every triangle there.
-    if (old.a == rec.g.a && old.b == rec.g.b && old.c == rec.g.c) continue;
+    // caller's list whose vertices did not move): neither the record nor the index has anything to
+    // update. For a face in an axis plane the index would otherwise re-check its cells' flatness,
+    // clipping every triangle there. (Its vertex ids are in the record: no look-up of the triangle.)
+    if (vertices_[rec.v[0]] == old.a && vertices_[rec.v[1]] == old.b && vertices_[rec.v[2]] == old.c) continue;
+    refresh_geometry(rec);
     if (TriangleGrid::may_skip_move(rec.slack, rec.travel, old, rec.g)) {
       ++moves_skipped_;
       continue;
@@ -356,7 +357,7 @@ Vec3 TriangleMesh::normal(int t) const { return rec_[t].n; }
 
 double TriangleMesh::area(int t) const {
   const TriangleCorners& g = rec_[t].g;
-  return 0.5 * (g.b - g.a).cross(g.c - g.a).norm();
+  return 0.5 * cross(g.b - g.a, g.c - g.a).norm();
 }
 
 void TriangleMesh::live_triangles(std::vector<Vec3i>& tris, std::vector<int>& ids) const {

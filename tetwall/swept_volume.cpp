@@ -88,7 +88,7 @@ double triangle_swept_signed(const Vec3 p[3], const Vec3 d[3], const int id[3]) 
   double v = 0.0;
   for (int k = 0; k < 3; ++k) {
     const int m = order[k];
-    v += (a0 + (u[1] - u[0])).cross(b0 + (u[2] - u[0])).dot(d[m]);
+    v += cross(a0 + (u[1] - u[0]), b0 + (u[2] - u[0])).dot(d[m]);
     u[m] = d[m];
   }
   return -v / 6.0;  // into the wall = against the outward normal = positive
@@ -188,6 +188,12 @@ void ThesisSweep::prepare(const std::vector<Vec3>& vertices, const std::vector<V
   if (point_.size() < 2 * vertices.size()) point_.resize(2 * vertices.size());
   if (connectivity_id != 0 && connectivity_id == connectivity_id_ && moved == moved_) {
     for (int v : corners_) point_[2 * v] = vertices[v];
+    for (size_t k = 0; k < nfixed_; ++k) {  // the corners have moved since: their normals are new
+      FixedBase& f = fixed_[k];
+      const Tet& t = tets_[f.slot];
+      f.p0 = point_[t.corner[0]];
+      f.normal = cross(point_[t.corner[1]] - f.p0, point_[t.corner[2]] - f.p0);
+    }
     return;
   }
   connectivity_id_ = connectivity_id;
@@ -200,6 +206,9 @@ void ThesisSweep::prepare(const std::vector<Vec3>& vertices, const std::vector<V
     n += static_cast<size_t>(adjacency.count(i));
   }
   tets_.resize(n);
+  vol_.resize(n);
+  if (fixed_.size() < n) fixed_.resize(n), moving_.resize(n);
+  nfixed_ = nmoving_ = 0;
   // swept_volume_abs_thesis's loop: a moved vertex a's corner is displaced exactly when a < i.
   // The moved vertices lie scattered over the wall (one patch per contact) and their triangles and
   // corners are rarely in cache: the next vertex's triangles are prefetched while this one's are
@@ -222,6 +231,16 @@ void ThesisSweep::prepare(const std::vector<Vec3>& vertices, const std::vector<V
         out->corner[k] = 2 * a + ((a < i) & mark_[a]);
       }
       out->apex = 2 * i + 1;
+      const int32_t slot = static_cast<int32_t>(out - tets_.data());
+      if ((out->corner[0] | out->corner[1] | out->corner[2]) & 1) {
+        moving_[nmoving_++] = slot;
+        continue;
+      }
+      FixedBase& f = fixed_[nfixed_++];
+      f.p0 = point_[out->corner[0]];
+      f.normal = cross(point_[out->corner[1]] - f.p0, point_[out->corner[2]] - f.p0);
+      f.apex = out->apex;
+      f.slot = slot;
     }
   }
   for (int v : corners_) mark_[v] = 0;
@@ -230,9 +249,20 @@ void ThesisSweep::prepare(const std::vector<Vec3>& vertices, const std::vector<V
 
 double ThesisSweep::abs_volume(const std::vector<Vec3>& displacement) {
   for (int v : moved_) point_[2 * v + 1] = point_[2 * v] + displacement[v];
+  // tet_volume_abs(p0, p1, p2, apex) term by term, the fixed bases' cross product taken from the
+  // preparation; then summed in tetrahedron order, as swept_volume_abs_thesis sums.
+  double* vol = vol_.data();
+  for (size_t j = 0; j < nfixed_; ++j) {
+    const FixedBase& f = fixed_[j];
+    vol[f.slot] = std::abs(f.normal.dot(point_[f.apex] - f.p0)) / 6.0;
+  }
+  for (size_t j = 0; j < nmoving_; ++j) {
+    const int32_t k = moving_[j];
+    const Tet& t = tets_[k];
+    vol[k] = tet_volume_abs(point_[t.corner[0]], point_[t.corner[1]], point_[t.corner[2]], point_[t.apex]);
+  }
   double total = 0.0;
-  for (const Tet& t : tets_)
-    total += tet_volume_abs(point_[t.corner[0]], point_[t.corner[1]], point_[t.corner[2]], point_[t.apex]);
+  for (size_t k = 0; k < tets_.size(); ++k) total += vol[k];
   return total;
 }
 
@@ -243,15 +273,21 @@ double ThesisSweep::signed_volume(const std::vector<Vec3>& displacement) const {
   auto moved_by = [&](int32_t c) -> Vec3 {
     return (c & 1) ? displacement[c >> 1] : Vec3(Vec3::Zero());
   };
-  double sweep = 0.0;
-  for (const Tet& t : tets_) {
+  // A fixed base has u = 0: its term is its normal . d_i.
+  double* vol = vol_.data();
+  for (size_t j = 0; j < nfixed_; ++j) vol[fixed_[j].slot] = fixed_[j].normal.dot(displacement[fixed_[j].apex >> 1]);
+  for (size_t j = 0; j < nmoving_; ++j) {
+    const int32_t k = moving_[j];
+    const Tet& t = tets_[k];
     const Vec3& p0 = point_[t.corner[0] & ~1];
     const Vec3& p1 = point_[t.corner[1] & ~1];
     const Vec3& p2 = point_[t.corner[2] & ~1];
     const Vec3 u0 = moved_by(t.corner[0]), u1 = moved_by(t.corner[1]), u2 = moved_by(t.corner[2]);
     const Vec3 a0 = p1 - p0, b0 = p2 - p0;
-    sweep += (a0 + (u1 - u0)).cross(b0 + (u2 - u0)).dot(displacement[t.apex >> 1]);
+    vol[k] = cross(a0 + (u1 - u0), b0 + (u2 - u0)).dot(displacement[t.apex >> 1]);
   }
+  double sweep = 0.0;
+  for (size_t k = 0; k < tets_.size(); ++k) sweep += vol[k];
   return -sweep / 6.0;  // into the wall = against the outward normal = positive
 }
 

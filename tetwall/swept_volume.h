@@ -52,11 +52,11 @@ void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>
 // (b - a) x (c - a) points to. Inline: the thesis measure calls it for every tetrahedron of every
 // evaluation (the build never contracts into FMA, so inlining changes no bit).
 inline double tet_volume_signed(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
-  return (b - a).cross(c - a).dot(d - a) / 6.0;
+  return cross(b - a, c - a).dot(d - a) / 6.0;
 }
 // The thesis's getVolumeTetrahedron: |((b - a) x (c - a)) . (d - a)| / 6 (thesis section 5.2.2).
 inline double tet_volume_abs(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
-  return std::abs((b - a).cross(c - a).dot(d - a)) / 6.0;
+  return std::abs(cross(b - a, c - a).dot(d - a)) / 6.0;
 }
 
 // Swept volume of a displacement field scaled by s is a cubic in s when volumes are signed:
@@ -139,12 +139,27 @@ class ThesisSweep {
     int32_t corner[3];
     int32_t apex;
   };
+  // A tetrahedron whose three corners are all undisplaced (its apex is the first moved vertex of
+  // its triangle) has the same base in every evaluation: its face normal (b - a) x (c - a) is
+  // computed once per preparation, and an evaluation is one dot product with the apex. The same
+  // values as the full expression, so abs_volume stays bit for bit the thesis measure; per-tetrahedron
+  // volumes go to vol_ and are summed in the thesis's order.
+  struct FixedBase {
+    Vec3 normal;    // (p1 - p0) x (p2 - p0) of the undisplaced corners
+    Vec3 p0;        // corner 0
+    int32_t apex;   // into point_
+    int32_t slot;   // index of the tetrahedron in tets_ (and vol_)
+  };
   uint64_t connectivity_id_ = 0;
   std::vector<int> moved_;
   std::vector<int> corners_;       // the vertices of the tetrahedra' corners, each once
   std::vector<uint8_t> mark_;      // per vertex, all zero outside prepare(): 1 moved, 2 in corners_
   std::vector<Vec3> point_;
   std::vector<Tet> tets_;
+  std::vector<FixedBase> fixed_;   // [0, nfixed_): the tetrahedra with undisplaced bases, ascending slot
+  std::vector<int32_t> moving_;    // [0, nmoving_): the others' slots, ascending
+  size_t nfixed_ = 0, nmoving_ = 0;
+  mutable std::vector<double> vol_;  // per tetrahedron, one evaluation's terms
 };
 
 // --- whole mesh conveniences (tests, studies) ---------------------------------------------------

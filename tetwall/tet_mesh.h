@@ -26,7 +26,7 @@ inline constexpr int kEdgeFaces[6][2] = {{2, 3}, {1, 3}, {1, 2}, {0, 3}, {0, 2},
 
 // det[b-a, c-a, d-a] / 6 (m^3).
 inline double tet_signed_volume(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
-  return (b - a).dot((c - a).cross(d - a)) / 6.0;
+  return (b - a).dot(cross(c - a, d - a)) / 6.0;
 }
 // #M signed volumes.
 std::vector<double> tet_volumes(const std::vector<Vec3>& nodes, const std::vector<Tet>& tets);
@@ -37,7 +37,7 @@ inline Vec3i tet_face(const Tet& t, int k) {
 }
 // Area vector of a triangle: 0.5 (b-a) x (c-a); its norm is the area, its direction the normal.
 inline Vec3 triangle_area_vector(const Vec3& a, const Vec3& b, const Vec3& c) {
-  return 0.5 * (b - a).cross(c - a);
+  return 0.5 * cross(b - a, c - a);
 }
 
 // Checks that every index lies in [0, n_nodes) and that no tet repeats a node; throws
