@@ -212,7 +212,11 @@ class TriangleGrid {
   static constexpr double kQuant = 65535.0;
   // move(): triangles over more level-0 cells than this are always re-inserted (and have no
   // slack); the others, unless in an axis plane, are registered with this slack, as a fraction of
-  // a cell (8 um for 8 mm cells: the wear of thousands of steps at a realistic wear rate).
+  // a cell (0.5 um for 8 mm cells: far beyond a realistic wear rate's thousands of steps, and four
+  // entry quanta). Queries meet it: a sphere resting on a worn face (no longer in an axis plane)
+  // reaches the entry boxes within sqrt(2 r slack) of its contact, 0.16 mm for r = 25 mm (with
+  // 1/1024, 0.6 mm: a neighbouring triangle's record loaded and tested in about a third of the
+  // contacts of the vibrating screen). Larger moves re-register the triangle, as without slack.
   static constexpr int kMoveCells = 64;
   static constexpr double kMoveSlack = 1.0 / 16384.0;
 
