@@ -282,10 +282,24 @@ def test_bench_configurations_are_valid_scenes():
         assert scene.walls[0]["segments"][0] == cfg["segments_along"] and (scene.wear is not None) == cfg["wear"]
 
 
+def test_bench_update_intervals_are_the_surface_walls():
+    from tetwear.bench import screen as bs
+    cfgs = {cfg["label"]: cfg for cfg in bs.configurations(["surface"], [1, 5])}
+    assert "surface_every5_wear_on" in cfgs and "surface_every1_wear_on" not in cfgs
+    scene = sc.load_scene("surface", bs.overrides(cfgs["surface_every5_wear_on"]))
+    assert all(w["update_interval_steps"] == 5 for w in scene.walls[:5]) and scene.wear is not None
+    scene = sc.load_scene("surface", bs.overrides(cfgs["surface_wear_on"]))
+    assert all(w["update_interval_steps"] == 1 for w in scene.walls[:5])
+    assert bs.parse_update_intervals("5,1,5") == [1, 5]
+
+
 @pytest.mark.parametrize("argv", [["study", "wear-coefficient", "--out", "x", "--coefficients", "-1e-6"],
                                   ["study", "wear-coefficient", "--out", "x", "--models", "nurbs"],
                                   ["bench", "screen", "--models", "nurbs"],
-                                  ["bench", "screen", "--snapshot", "missing.npz"]])
+                                  ["bench", "screen", "--snapshot", "missing.npz"],
+                                  ["bench", "screen", "--update-intervals", "0"],
+                                  ["bench", "screen", "--update-intervals", "five"],
+                                  ["bench", "screen", "--models", "tet", "--update-intervals", "5"]])
 def test_bad_command_lines_exit_2(argv, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2

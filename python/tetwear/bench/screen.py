@@ -12,7 +12,8 @@ does not, so the ratios are taken from the CPU times. Wear on uses the scene's o
 (K = 1e-6, a = 1), the thesis's. The snapshot is the steady screen shipped in
 meshes/screen/loaded_screen.npz (t = 4.0 s: about 1,320 particles, 430 on the bars), or --snapshot
 FILE, or one made here with --load-time T (the surface scene run with wear off to T; --save-snapshot
-writes it)."""
+writes it). --update-intervals N,M adds the surface wall with wear on and its geometry updated
+every N, M steps instead of every step (the thesis's): the speed side of that trade."""
 from __future__ import annotations
 
 import time
@@ -36,30 +37,53 @@ def add_parser(sub) -> None:
     p.add_argument("--snapshot", default=None, metavar="FILE.npz", help="use this loaded-screen snapshot")
     p.add_argument("--save-snapshot", default=None, metavar="FILE.npz", help="write the snapshot made here")
     p.add_argument("--models", default="surface,tet", help="wall models to time (default surface,tet)")
+    p.add_argument("--update-intervals", default="1", metavar="N,M,...",
+                   help="also time the surface wall with wear on and its geometry updated every N steps (the "
+                        "scene's own interval, 1, is the thesis's; default: only that)")
     add_common_args(p)
     p.set_defaults(func=run)
 
 
-def configurations(models) -> list[dict]:
-    """(label, scene model, overrides) of every timed configuration."""
+def configurations(models, update_intervals=(1,)) -> list[dict]:
+    """(label, scene model, overrides) of every timed configuration. update_intervals: the surface
+    wall's geometry update intervals to time with wear on (1, the scene's own, is always timed)."""
     out = []
     for model in models:
         for wear in (False, True):
             out.append({"label": f"{model}_wear_{'on' if wear else 'off'}", "model": model, "wear": wear,
-                        "segments_along": 180 if model == "surface" else None})
+                        "segments_along": 180 if model == "surface" else None, "update_interval": 1})
     if "surface" in models:
         for n in SEGMENTS_ALONG:
             if n != 180:
-                out.append({"label": f"surface{n}_wear_on", "model": "surface", "wear": True, "segments_along": n})
+                out.append({"label": f"surface{n}_wear_on", "model": "surface", "wear": True, "segments_along": n,
+                            "update_interval": 1})
+        for n in update_intervals:
+            if n != 1:
+                out.append({"label": f"surface_every{n}_wear_on", "model": "surface", "wear": True,
+                            "segments_along": 180, "update_interval": n})
     return out
 
 
 def overrides(cfg: dict) -> dict:
     o = {"wear.enabled": cfg["wear"]}
-    if cfg["segments_along"] is not None:
-        for i in range(5):
+    for i in range(5):
+        if cfg["segments_along"] is not None:
             o[f"walls[{i}].segments"] = [cfg["segments_along"], 5, 3]
+        if cfg.get("update_interval", 1) != 1:
+            o[f"walls[{i}].update_interval_steps"] = cfg["update_interval"]
     return o
+
+
+def parse_update_intervals(text: str) -> list[int]:
+    from ..errors import InputError
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        values = []
+    if not values or any(v < 1 for v in values):
+        raise InputError("<command line>", "--update-intervals", "a comma-separated list of whole numbers >= 1",
+                         text)
+    return sorted(set(values))
 
 
 def timed_block(sim, steps: int, threads: int) -> tuple[float, float]:
@@ -110,6 +134,10 @@ def run(args) -> int:
     for m in models:
         if m not in sc.SCENES:
             raise InputError("<command line>", "--models", f"models among {', '.join(sc.SCENES)}", m)
+    intervals = parse_update_intervals(args.update_intervals)
+    if intervals != [1] and "surface" not in models:
+        raise InputError("<command line>", "--update-intervals", "the surface model in --models (the intervals are "
+                         "the surface wall's)", args.models)
     if args.steps < 1 or args.repeats < 1 or args.warmup < 0:
         raise InputError("<command line>", "--steps/--repeats/--warmup", "steps >= 1, repeats >= 1, warmup >= 0",
                          f"{args.steps}/{args.repeats}/{args.warmup}")
@@ -124,7 +152,7 @@ def run(args) -> int:
         snap = sc.Snapshot.read(args.snapshot) if args.snapshot else sc.shipped_snapshot()
     if args.save_snapshot:
         snap.save(args.save_snapshot)
-    results = time_configurations(configurations(models), snap, args.steps, args.repeats, args.warmup, args.threads)
+    results = time_configurations(configurations(models, intervals), snap, args.steps, args.repeats, args.warmup, args.threads)
     by = {r["label"]: r for r in results}
 
     figures = {"threads": args.threads, "snapshot_time_s": snap.time_s,
@@ -146,6 +174,12 @@ def run(args) -> int:
             ratio = on["cpu_ms_per_step"] / off["cpu_ms_per_step"]
             figures[f"ratio_{m}_wear_on_over_off_cpu"] = ratio
             rows.append((f"{m} wear on / off", ratio, "x (CPU)"))
+    for n in intervals:
+        if n != 1:
+            ratio = by[f"surface_every{n}_wear_on"]["cpu_ms_per_step"] / by["surface_wear_off"]["cpu_ms_per_step"]
+            figures[f"ratio_surface_every{n}_wear_on_over_off_cpu"] = ratio
+            rows.append((f"surface every {n} steps on / off", ratio, "x (CPU; geometry updated every "
+                         f"{n} steps)"))
     if "surface" in models:
         base = by["surface_wear_on"]
         for n in SEGMENTS_ALONG:
