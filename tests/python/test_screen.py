@@ -299,7 +299,8 @@ def test_bench_update_intervals_are_the_surface_walls():
                                   ["bench", "screen", "--snapshot", "missing.npz"],
                                   ["bench", "screen", "--update-intervals", "0"],
                                   ["bench", "screen", "--update-intervals", "five"],
-                                  ["bench", "screen", "--models", "tet", "--update-intervals", "5"]])
+                                  ["bench", "screen", "--models", "tet", "--update-intervals", "5"],
+                                  ["bench", "screen", "--only", "surface_wear_sideways"]])
 def test_bad_command_lines_exit_2(argv, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2

@@ -40,6 +40,9 @@ def add_parser(sub) -> None:
     p.add_argument("--update-intervals", default="1", metavar="N,M,...",
                    help="also time the surface wall with wear on and its geometry updated every N steps (the "
                         "scene's own interval, 1, is the thesis's; default: only that)")
+    p.add_argument("--only", default=None, metavar="LABEL,...",
+                   help="time only these configurations (labels as in the table, e.g. surface_wear_on): for "
+                        "profilers and instruction counts")
     add_common_args(p)
     p.set_defaults(func=run)
 
@@ -152,7 +155,14 @@ def run(args) -> int:
         snap = sc.Snapshot.read(args.snapshot) if args.snapshot else sc.shipped_snapshot()
     if args.save_snapshot:
         snap.save(args.save_snapshot)
-    results = time_configurations(configurations(models, intervals), snap, args.steps, args.repeats, args.warmup, args.threads)
+    cfgs = configurations(models, intervals)
+    if args.only:
+        wanted = [w.strip() for w in args.only.split(",") if w.strip()]
+        known = [c["label"] for c in cfgs]
+        if not wanted or any(w not in known for w in wanted):
+            raise InputError("<command line>", "--only", f"labels among {', '.join(known)}", args.only)
+        cfgs = [c for c in cfgs if c["label"] in wanted]
+    results = time_configurations(cfgs, snap, args.steps, args.repeats, args.warmup, args.threads)
     by = {r["label"]: r for r in results}
 
     figures = {"threads": args.threads, "snapshot_time_s": snap.time_s,
@@ -175,12 +185,12 @@ def run(args) -> int:
             figures[f"ratio_{m}_wear_on_over_off_cpu"] = ratio
             rows.append((f"{m} wear on / off", ratio, "x (CPU)"))
     for n in intervals:
-        if n != 1:
+        if n != 1 and f"surface_every{n}_wear_on" in by and "surface_wear_off" in by:
             ratio = by[f"surface_every{n}_wear_on"]["cpu_ms_per_step"] / by["surface_wear_off"]["cpu_ms_per_step"]
             figures[f"ratio_surface_every{n}_wear_on_over_off_cpu"] = ratio
             rows.append((f"surface every {n} steps on / off", ratio, "x (CPU; geometry updated every "
                          f"{n} steps)"))
-    if "surface" in models:
+    if all(k in by for k in ["surface_wear_on"] + [f"surface{n}_wear_on" for n in SEGMENTS_ALONG if n != 180]):
         base = by["surface_wear_on"]
         for n in SEGMENTS_ALONG:
             r = by["surface_wear_on"] if n == 180 else by[f"surface{n}_wear_on"]
