@@ -139,8 +139,8 @@ class ThesisSweep {
     int32_t corner[3];
     int32_t apex;
   };
-  // A tetrahedron whose three corners are all undisplaced (its apex is the first moved vertex of
-  // its triangle) has the same base in every evaluation: its face normal (b - a) x (c - a) is
+  // A tetrahedron whose three corners are all undisplaced (its apex is the lowest-numbered moved
+  // vertex of its triangle, so no corner has moved before it) has the same base in every evaluation: its face normal (b - a) x (c - a) is
   // computed once per preparation, and an evaluation is one dot product with the apex. The same
   // values as the full expression, so abs_volume stays bit for bit the thesis measure; per-tetrahedron
   // volumes go to vol_ and are summed in the thesis's order.
