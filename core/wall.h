@@ -94,17 +94,17 @@ class Wall {
   virtual void load_state(StateReader& r) {}
 
  protected:
-  Pose pose_at(double t) const { return frame_identity_ ? motion_.pose(t) : compose(motion_.pose(t), frame_); }
   Motion motion_;
-  BodyFrame frame_;
   Pose pose_;
 
  private:
+  Pose pose_at(double t) const { return frame_identity_ ? motion_.pose(t) : compose(motion_.pose(t), frame_); }
   void frame_changed() {
     frame_identity_ = frame_.is_identity();
     pose_identity_ = frame_identity_ && motion_.is_static();
     pose_ = pose_at(0.0);
   }
+  BodyFrame frame_;
   bool frame_identity_ = true, pose_identity_ = true;
 };
 

@@ -188,12 +188,7 @@ void ThesisSweep::prepare(const std::vector<Vec3>& vertices, const std::vector<V
   if (point_.size() < 2 * vertices.size()) point_.resize(2 * vertices.size());
   if (connectivity_id != 0 && connectivity_id == connectivity_id_ && moved == moved_) {
     for (int v : corners_) point_[2 * v] = vertices[v];
-    for (size_t k = 0; k < nfixed_; ++k) {  // the corners have moved since: their normals are new
-      FixedBase& f = fixed_[k];
-      const Tet& t = tets_[f.slot];
-      f.p0 = point_[t.corner[0]];
-      f.normal = cross(point_[t.corner[1]] - f.p0, point_[t.corner[2]] - f.p0);
-    }
+    for (size_t k = 0; k < nfixed_; ++k) set_base(fixed_[k], tets_[fixed_[k].slot]);  // corners moved since
     return;
   }
   connectivity_id_ = connectivity_id;
@@ -237,8 +232,7 @@ void ThesisSweep::prepare(const std::vector<Vec3>& vertices, const std::vector<V
         continue;
       }
       FixedBase& f = fixed_[nfixed_++];
-      f.p0 = point_[out->corner[0]];
-      f.normal = cross(point_[out->corner[1]] - f.p0, point_[out->corner[2]] - f.p0);
+      set_base(f, *out);
       f.apex = out->apex;
       f.slot = slot;
     }

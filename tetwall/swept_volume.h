@@ -150,6 +150,11 @@ class ThesisSweep {
     int32_t apex;   // into point_
     int32_t slot;   // index of the tetrahedron in tets_ (and vol_)
   };
+  // f's corner 0 and normal from the current original positions of tetrahedron t's corners.
+  void set_base(FixedBase& f, const Tet& t) const {
+    f.p0 = point_[t.corner[0]];
+    f.normal = cross(point_[t.corner[1]] - f.p0, point_[t.corner[2]] - f.p0);
+  }
   uint64_t connectivity_id_ = 0;
   std::vector<int> moved_;
   std::vector<int> corners_;       // the vertices of the tetrahedra' corners, each once

@@ -684,12 +684,6 @@ int expect_contacts_as_fresh(const TriangleMesh& a, const std::vector<int>& move
 
 }  // namespace
 
-// Wear moves vertices by nanometres every step: a triangle that stays in its cells is updated in
-// place (new entry boxes, content boxes grown, never shrunk), one that leaves them is re-binned.
-// Either way the index must stay what the queries need: after moves that stay in their cells, moves
-// that cross cells, and moves out of and back into a flat plane, the index is consistent (audit:
-// every entry where and as insert() puts it, boxes holding their contents, flat flags exact) and the
-// contacts equal a fresh mesh's bit for bit, with and without the flat-cell shortcut.
 // Pristine triangles of a flat floor lifted out of the plane and across cells (re-binned): erase
 // leaves the flags of the cells they come back to for their insertion to settle, and recomputes the
 // others. The audit recomputes every flag from scratch.
@@ -710,6 +704,12 @@ TEST(LocalUpdates, TrianglesLeavingFlatCellsClearTheirFlags) {
   EXPECT_LT(mesh.grid().flat_cell_count(), flat0);
 }
 
+// Wear moves vertices by nanometres every step: a triangle that stays in its cells is updated in
+// place (new entry boxes, content boxes grown, never shrunk), one that leaves them is re-binned.
+// Either way the index must stay what the queries need: after moves that stay in their cells, moves
+// that cross cells, and moves out of and back into a flat plane, the index is consistent (audit:
+// every entry where and as insert() puts it, boxes holding their contents, flat flags exact) and the
+// contacts equal a fresh mesh's bit for bit, with and without the flat-cell shortcut.
 TEST(LocalUpdates, InPlaceMovesMatchAFreshMesh) {
   Arrays m = flat_square(40, 1.0, 0, 0, 0.1, true, 0.3, 3);  // a floor: flat cells
   const size_t first = m.t.size();

@@ -72,7 +72,7 @@ def overrides(cfg: dict) -> dict:
     for i in range(5):
         if cfg["segments_along"] is not None:
             o[f"walls[{i}].segments"] = [cfg["segments_along"], 5, 3]
-        if cfg.get("update_interval", 1) != 1:
+        if cfg["update_interval"] != 1:
             o[f"walls[{i}].update_interval_steps"] = cfg["update_interval"]
     return o
 
