@@ -1,14 +1,15 @@
-# Wearable walls: the tetrahedral volume wall (the product) and the triangle-surface wall (the
-# thesis baseline). CGAL stays in few files (each takes ~35 s to compile).
+# Wearable walls, one folder each: tet/ is the tetrahedral volume wall (the product), surface/ the
+# triangle-surface wall (the thesis baseline). They share nothing but the engine's Wall interface.
+# CGAL stays in few files (each takes ~35 s to compile).
 add_library(tetwear_tetwall STATIC
-  swept_volume.cpp
-  tet_mesh.cpp
-  tet_wall.cpp
-  tet_wall_topology.cpp
-  collapse.cpp
-  validity_checks.cpp
-  displacement_solvers.cpp
-  surface_wall.cpp
+  surface/swept_volume.cpp
+  surface/displacement_solvers.cpp
+  surface/surface_wall.cpp
+  tet/tet_mesh.cpp
+  tet/tet_wall.cpp
+  tet/tet_wall_topology.cpp
+  tet/collapse.cpp
+  tet/validity_checks.cpp
 )
 target_include_directories(tetwear_tetwall PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(tetwear_tetwall PUBLIC tetwear_core PRIVATE tetwear_options CGAL::CGAL)

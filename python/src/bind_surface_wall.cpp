@@ -11,9 +11,9 @@
 #include <string>
 
 #include "bind_util.h"
-#include "tetwall/displacement_solvers.h"
-#include "tetwall/surface_wall.h"
-#include "tetwall/swept_volume.h"
+#include "tetwall/surface/displacement_solvers.h"
+#include "tetwall/surface/surface_wall.h"
+#include "tetwall/surface/swept_volume.h"
 
 namespace nb = nanobind;
 using namespace nb::literals;

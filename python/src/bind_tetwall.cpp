@@ -16,7 +16,7 @@
 #include <string>
 
 #include "bind_util.h"
-#include "tetwall/tet_wall.h"
+#include "tetwall/tet/tet_wall.h"
 
 namespace nb = nanobind;
 using namespace nb::literals;

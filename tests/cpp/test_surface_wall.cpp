@@ -10,9 +10,9 @@
 #include <random>
 #include <vector>
 
-#include "tetwall/displacement_solvers.h"
-#include "tetwall/surface_wall.h"
-#include "tetwall/swept_volume.h"
+#include "tetwall/surface/displacement_solvers.h"
+#include "tetwall/surface/surface_wall.h"
+#include "tetwall/surface/swept_volume.h"
 
 namespace tw {
 namespace {

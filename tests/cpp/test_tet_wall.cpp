@@ -8,9 +8,9 @@
 
 #include "core/motion.h"
 #include "tet_test_meshes.h"
-#include "tetwall/tet_mesh.h"
-#include "tetwall/tet_wall.h"
-#include "tetwall/validity_checks.h"
+#include "tetwall/tet/tet_mesh.h"
+#include "tetwall/tet/tet_wall.h"
+#include "tetwall/tet/validity_checks.h"
 
 namespace tw {
 namespace {

@@ -12,8 +12,8 @@
 #include "core/mesh_wall.h"
 #include "core/simulation.h"
 #include "tet_test_meshes.h"
-#include "tetwall/surface_wall.h"
-#include "tetwall/tet_wall.h"
+#include "tetwall/surface/surface_wall.h"
+#include "tetwall/tet/tet_wall.h"
 
 using namespace tw;
 

@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "core/vec.h"
-#include "tetwall/tet_mesh.h"
+#include "tetwall/tet/tet_mesh.h"
 
 namespace tw::test {
 
