@@ -25,13 +25,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # (case name, scene file, overrides, steps per checkpoint, checkpoints, threads)
 CASES = [
-    ("demo_removal", "python/tetwear/scenes/demo.toml", {}, 2500, 8, 1),
-    ("demo_collapse", "python/tetwear/scenes/demo.toml", {"walls[0].mode": "collapse"}, 2500, 6, 1),
-    ("demo_removal_2threads", "python/tetwear/scenes/demo.toml", {}, 2500, 4, 2),
+    ("demo_removal", "python/tetwear/scenes/demo.toml", {}, 25000, 8, 1),     # to its end: the hole
+    ("demo_collapse", "python/tetwear/scenes/demo.toml", {"walls[0].mode": "collapse"}, 25000, 5, 1),
+    ("demo_removal_2threads", "python/tetwear/scenes/demo.toml", {}, 25000, 2, 2),
     ("screen_surface", "meshes/screen/screen_surface.toml", {"wear.acceleration": 1e5}, 3000, 4, 1),
     ("screen_tet", "meshes/screen/screen_tet.toml", {"wear.acceleration": 1e5}, 3000, 4, 1),
-    ("sliding_sphere", "meshes/sweeps/sliding_sphere.toml", {}, 4000, 4, 1),
-    ("thin_plate_hole", "meshes/sweeps/thin_plate_hole.toml", {}, 3000, 4, 1),
+    ("sliding_sphere", "meshes/sweeps/sliding_sphere.toml", {}, 20000, 5, 1),   # 5 strokes, a = 1
+    ("thin_plate_hole_a20", "meshes/sweeps/thin_plate_hole.toml", {"wear.acceleration": 20.0}, 5000, 6, 1),
+    ("thin_plate_collapse_a20", "meshes/sweeps/thin_plate_hole.toml",
+     {"wear.acceleration": 20.0, "walls[0].mode": "collapse"}, 5000, 4, 1),
     ("bar_compare", "meshes/compare/bar_compare.toml", {}, 2000, 3, 1),
     ("plate_compare", "meshes/compare/plate_compare.toml", {}, 2000, 3, 1),
 ]
