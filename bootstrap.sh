@@ -48,16 +48,21 @@ cmake --build "$BUILD" -j "$(nproc)" | grep -vE '^\[[0-9]+/[0-9]+\] (Building|Li
 [ "${PIPESTATUS[0]}" -eq 0 ] || { echo "[bootstrap] build failed"; exit 1; }
 
 # The package runs from the source tree: python/ and the extension in $BUILD/pkg are put on the
-# venv's path; `tetwear` is the same entry point the wheel installs (pip install . builds the wheel).
+# venv's path. The console scripts are those the wheel declares ([project.scripts] in
+# pyproject.toml), written by the same generator pip uses when it installs the wheel, so `tetwear`
+# here is exactly the installed entry point (its main() runs under `if __name__ == "__main__"`,
+# which Dask's spawned worker processes rely on).
 site="$("$VPY" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
 printf '%s\n%s\n' "$here/python" "$here/$BUILD/pkg" > "$site/tetwear-dev.pth"
-cat > .venv/bin/tetwear <<PYEOF
-#!$VPY
-import sys
-from tetwear.cli import main
-sys.exit(main())
+"$VPY" - "$here/pyproject.toml" <<'PYEOF'
+import sys, sysconfig, tomllib
+from pip._vendor.distlib.scripts import ScriptMaker
+scripts = tomllib.load(open(sys.argv[1], "rb"))["project"]["scripts"]
+maker = ScriptMaker(None, sysconfig.get_paths()["scripts"])
+maker.clobber, maker.variants, maker.set_mode = True, {""}, True
+for name, target in scripts.items():
+    maker.make(f"{name} = {target}")
 PYEOF
-chmod +x .venv/bin/tetwear
 
 case "$job" in
   build) ;;

@@ -154,6 +154,8 @@ void bind_surface_wall(nb::module_& m) {
       .def("original_vertices", [](const SurfaceWall& w) { return twpy::copy3(w.original_vertices()); },
            "positions at construction, body frame")
       .def("triangles", [](const SurfaceWall& w) { return twpy::copy_tris(w.triangles()); })
+      .def("turned_over_triangles", &SurfaceWall::turned_over_triangles,
+           "triangles whose normal points against their original one (the surface folded)")
       .def("vertex_depth_m", [](const SurfaceWall& w) { return twpy::copy1(w.vertex_depth_m()); },
            "(original - current) . original vertex normal; > 0 where worn")
       .def("triangle_debris_m3", [](const SurfaceWall& w) { return twpy::copy1(w.triangle_debris_m3()); })

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from tetwear import tet_kernels as tk
-from tetwear.errors import InputError
+from tetwear.errors import InputError, Raw
 from tetwear.mesh_quality import quality_report, validate_tets
 
 # Element family names as gmsh.model.mesh.getElementProperties reports them ("Tetrahedron 4", ...).
@@ -259,12 +259,96 @@ def _extract(gmsh, source, size):
                        volume_groups=volumes, size=size)
 
 
-def mesh_geo(path, size=None, *, size_factor=None):
+# gmsh's Delaunay/HXT meshes of boxes and plates hold 4.2-4.6 tetrahedra per h^3 of volume at a
+# uniform size h (demo sheet at 1 and 0.5 mm, strip at 2 mm); 5 per h^3 of bounding-box volume is
+# an estimate from above for box-like volumes. Memory: gmsh peaked at ~0.45 kB per tetrahedron
+# (3.6e5 tetrahedra, 166 MB); with tetwear's own arrays and the wall's records about 1 kB.
+TETS_PER_H3 = 5.0
+BYTES_PER_TET = 1000.0
+DEFAULT_MAX_TETS = 2_000_000     # ~2 GB and minutes of meshing on one core
+MAX_TETS_ENV = "TETWEAR_MAX_ELEMENTS"
+PROGRESS_AFTER_S = 3.0           # meshing that takes longer than this shows that it is still going
+
+
+def max_tets() -> int:
+    """The element-count limit: DEFAULT_MAX_TETS, or the TETWEAR_MAX_ELEMENTS environment variable."""
+    raw = os.environ.get(MAX_TETS_ENV)
+    if raw is None:
+        return DEFAULT_MAX_TETS
+    try:
+        value = int(float(raw))
+    except ValueError:
+        value = 0
+    if value <= 0:
+        raise InputError(MAX_TETS_ENV, "environment variable", "a positive element count", raw)
+    return value
+
+
+def estimate_tets(gmsh, size, size_factor) -> tuple[float, float] | None:
+    """(estimated tetrahedra, element size used) of the loaded geometry, before meshing: TETS_PER_H3
+    per h^3 of the volumes' bounding boxes. Without a uniform size, h is the largest
+    characteristic length of the file's points (times size_factor), so the estimate is a lower
+    bound for a graded mesh: it never stops a mesh that would fit."""
+    volume = 0.0
+    for _, tag in gmsh.model.getEntities(3):
+        x0, y0, z0, x1, y1, z1 = gmsh.model.getBoundingBox(3, tag)
+        volume += max(x1 - x0, 0.0) * max(y1 - y0, 0.0) * max(z1 - z0, 0.0)
+    h = size
+    if h is None:
+        sizes = [v for v in gmsh.model.mesh.getSizes(gmsh.model.getEntities(0)) if 0 < v < 1e21]
+        if not sizes:
+            return None
+        h = max(sizes) * (size_factor if size_factor is not None else 1.0)
+    if volume <= 0 or h <= 0:
+        return None
+    return TETS_PER_H3 * volume / h ** 3, h
+
+
+class _MeshingProgress:
+    """A line on stderr while gmsh meshes (gmsh's generate() gives no progress and holds the GIL
+    only between calls, so a thread reports the elapsed time against the estimate)."""
+
+    def __init__(self, source, estimate, stream=None, after_s=PROGRESS_AFTER_S):
+        self.source, self.estimate, self.after_s = Path(source).name, estimate, after_s
+        self.stream = stream if stream is not None else __import__("sys").stderr
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+        self.shown = False
+
+    def __enter__(self):
+        self._t0 = __import__("time").monotonic()
+        self._thread.start()
+        return self
+
+    def _loop(self):
+        import time
+        if self._done.wait(self.after_s):
+            return
+        expect = f", ~{self.estimate:.2g} tetrahedra expected" if self.estimate else ""
+        while not self._done.is_set():
+            self.shown = True
+            self.stream.write(f"\rmeshing {self.source}{expect}: {time.monotonic() - self._t0:.0f} s "
+                              "(Ctrl-C stops after gmsh returns)")
+            self.stream.flush()
+            self._done.wait(1.0)
+
+    def __exit__(self, *exc):
+        self._done.set()
+        self._thread.join()
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def mesh_geo(path, size=None, *, size_factor=None, progress_stream=None, progress_after_s=PROGRESS_AFTER_S):
     """Mesh a .geo file into a TetMesh.
 
     size         uniform element size, m: replaces the file's characteristic lengths
                  (Mesh.MeshSizeMin = Mesh.MeshSizeMax = size, sizes from points off)
     size_factor  multiplies the file's own sizes instead (Mesh.MeshSizeFactor)
+    Before meshing, the element count is estimated from the volume and the size; above max_tets()
+    it stops with the estimate and the memory it would need. Meshing that takes longer than
+    progress_after_s seconds shows its elapsed time on progress_stream (stderr).
     Raises InputError naming the file when gmsh cannot read or mesh it, or the mesh is unusable.
     """
     path = _check_file(path, [".geo"])
@@ -286,8 +370,17 @@ def mesh_geo(path, size=None, *, size_factor=None):
             gmsh.option.setNumber("Mesh.MeshSizeMin", float(size))
         if size_factor is not None:
             gmsh.option.setNumber("Mesh.MeshSizeFactor", float(size_factor))
+        estimate = estimate_tets(gmsh, size, size_factor)
+        limit = max_tets()
+        if estimate is not None and estimate[0] > limit:
+            n, h = estimate
+            raise InputError(path, f"element size {h:.3g} m", f"a mesh of at most {limit:,} tetrahedra",
+                             Raw(f"about {n:.2g} tetrahedra, about {n * BYTES_PER_TET / 1e9:.3g} GB of memory"),
+                             f"a larger element size (>= {h * (n / limit) ** (1 / 3):.2g} m for this geometry), "
+                             f"or raise the limit with {MAX_TETS_ENV}=N")
         try:
-            gmsh.model.mesh.generate(3)
+            with _MeshingProgress(path, estimate[0] if estimate else None, progress_stream, progress_after_s):
+                gmsh.model.mesh.generate(3)
         except Exception as exc:
             raise InputError(path, f"gmsh cannot mesh it ({_gmsh_message(exc)})",
                              "a closed, valid volume: check the geometry, or try another --size") from None

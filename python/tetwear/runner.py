@@ -91,7 +91,7 @@ class Run:
         warning = model.sim.time_step_warning()
         if warning:
             self._note(f"warning: {warning}", echo=True)
-        for text in getattr(model, "stability_warnings", []):
+        for text in getattr(model, "stability_warnings", []) + scene.output_warnings():
             self._note(f"warning: {text}", echo=True)
         monitor = Monitor(model)   # stops the run (StabilityError) before a bad state is written
 

@@ -156,6 +156,16 @@ class Scene:
             interval = self.simulation["end_time_s"] / 100.0
         return max(1, int(round(interval / self.dt_s())))
 
+    def output_warnings(self) -> list[str]:
+        """What the run will do differently from what [output] asks: an interval shorter than the
+        time step is a file every step (the schema cannot know dt, so this is a warning, once)."""
+        interval = self.output["interval_s"]
+        dt = self.dt_s()
+        if interval is not None and interval < dt:
+            return [f"output.interval_s = {interval:g} s is shorter than the time step {dt:.4g} s: "
+                    f"outputs every step (every {dt:.4g} s) instead; set interval_s >= dt_s"]
+        return []
+
     def _candidate_spheres(self) -> list[tuple[float, float]]:
         """(radius, density) of the smallest spheres of each source."""
         out = []
@@ -331,7 +341,16 @@ class SceneSimulation:
         self.wall_names = wall_names
 
     def __getattr__(self, name):
-        return getattr(self.sim, name)
+        # Only for names this object lacks: forwarded to the engine's Simulation. A name neither has
+        # is reported as missing on both, so a typo does not read as a fault of the engine.
+        if name.startswith("__") or name == "sim":
+            raise AttributeError(name)
+        try:
+            return getattr(self.sim, name)
+        except AttributeError:
+            raise AttributeError(
+                f"a built scene has no attribute {name!r}: it has scene, sim (the engine's Simulation), "
+                f"walls and wall_names, and forwards the Simulation's own attributes") from None
 
     def run_steps(self, n: int):
         if hasattr(self.sim, "run_steps"):

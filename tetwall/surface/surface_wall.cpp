@@ -320,6 +320,18 @@ double SurfaceWall::removed_volume_m3() const {
   return swept_volume_signed(original_, triangles_, offset_, all);
 }
 
+int64_t SurfaceWall::turned_over_triangles() const {
+  const std::vector<Vec3>& x = mesh_.vertices();
+  int64_t turned = 0;
+  for (const Vec3i& t : triangles_) {
+    const Vec3 a0 = original_[t[0]], b0 = original_[t[1]], c0 = original_[t[2]];
+    const Vec3 n0 = (b0 - a0).cross(c0 - a0);
+    const Vec3 n = (x[t[1]] - x[t[0]]).cross(x[t[2]] - x[t[0]]);
+    if (n.squaredNorm() > 0 && n0.squaredNorm() > 0 && n.dot(n0) <= 0) ++turned;
+  }
+  return turned;
+}
+
 std::vector<WallField> SurfaceWall::surface_fields() const {
   const std::vector<double> vd = vertex_depth_m();
   WallField debris{"debris_m3", triangle_debris_};

@@ -117,6 +117,10 @@ class SurfaceWall final : public Wall {
   // Signed swept volume between the original surface and the current one (from the accumulated
   // offsets, vertices moved one by one): the volume the wall has lost. O(#T); for output.
   double removed_volume_m3() const;
+  // Triangles whose normal now points against their original normal: the surface folded there
+  // (vertices moved farther than their edges in one update) and its contacts are wrong. Degenerate
+  // triangles (zero area now or at the start) are not counted. O(#T); the run's guard asks it.
+  int64_t turned_over_triangles() const;
 
  private:
   void add_pending(int v, const Vec3& d);

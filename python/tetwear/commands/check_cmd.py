@@ -26,6 +26,8 @@ def run(args) -> int:
     from ..scene import Scene
     scene = Scene.from_toml(args.scene)
     print(scene.summary())
+    for text in scene.output_warnings():
+        print(f"  warning: {text}")
     if args.build:
         model = scene.build()
         print(f"  built: {len(model.sim.particles.radius)} particles placed, {len(model.walls)} walls")
