@@ -14,14 +14,12 @@ Every input is read from the output folder, so the pictures can be redrawn from 
 from __future__ import annotations
 
 import csv
-import io
-import math
 import re
 from pathlib import Path
 
 import numpy as np
 
-from .fsutil import atomic_write_bytes
+from .pictures import pyplot, save_png
 from .profiles import body_frame, read_section, section_files, wall_pose
 
 _AT_REST_M = 1e-9   # a translation this close to the initial one counts as the same cut
@@ -151,21 +149,6 @@ def pose_distance_m(motion: dict, t_a: float, t_b: float) -> float:
 
 # --- pictures -------------------------------------------------------------------------------------
 
-def _figure_bytes(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=130)
-    import matplotlib.pyplot as plt
-    plt.close(fig)
-    return buf.getvalue()
-
-
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def worn_profile_picture(out_dir, scene, section: dict, name: str) -> Path | None:
     """worn_profile_<name>.png from the section files of one [[output.sections]] entry."""
     files = section_files(out_dir, name)
@@ -203,7 +186,7 @@ def worn_profile_picture(out_dir, scene, section: dict, name: str) -> Path | Non
         np.zeros((0, 2))
     s, d, _ = profile_depth(lines0, worn_pts)
 
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.collections import LineCollection
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True,
                            gridspec_kw={"width_ratios": [1.0, 1.3]})
@@ -231,7 +214,7 @@ def worn_profile_picture(out_dir, scene, section: dict, name: str) -> Path | Non
                     fontsize=9)
     ax[1].grid(True, alpha=0.25)
     path = Path(out_dir) / f"worn_profile_{name}.png"
-    atomic_write_bytes(path, _figure_bytes(fig), durable=False)
+    save_png(fig, path, dpi=130)
     return path
 
 
@@ -255,7 +238,7 @@ def removed_volume_picture(out_dir, scene) -> Path | None:
         return None
     t = stats["time_s"]
     names = {f"wall{i}": (w["name"] or f"wall{i}") for i, w in enumerate(scene.walls)}
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.6), constrained_layout=True)
     total = sum(removed.values())
     if "total_debris_m3" in stats:
@@ -270,7 +253,7 @@ def removed_volume_picture(out_dir, scene) -> Path | None:
     ax.grid(True, alpha=0.25)
     ax.legend(fontsize=8)
     path = Path(out_dir) / "removed_volume.png"
-    atomic_write_bytes(path, _figure_bytes(fig), durable=False)
+    save_png(fig, path, dpi=130)
     return path
 
 

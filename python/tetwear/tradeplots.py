@@ -3,33 +3,13 @@ removed volume against time for the two wall models, the worn-profile overlay al
 (like thesis Fig. 6.2), and error against cost with the Pareto front marked."""
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 
-from .fsutil import temp_path_for
-
-
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+from .pictures import pyplot, save_png
 
 
 def save(fig, path) -> None:
-    """Saves a figure as PNG through a temporary file and a rename (never a half-written PNG)."""
-    path = Path(path)
-    tmp = temp_path_for(path)
-    try:
-        fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    finally:
-        _plt().close(fig)
+    save_png(fig, path, dpi=120, tight=True)
 
 
 COLOURS = {"tet": "tab:blue", "surface": "tab:orange"}
@@ -37,7 +17,7 @@ COLOURS = {"tet": "tab:blue", "surface": "tab:orange"}
 
 def removed_volume_plot(series: dict, path, title: str = "") -> None:
     """series: model -> (time_s, removed_volume_m3, total_debris_m3 or None)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for model, (t, v, debris) in series.items():
         c = COLOURS.get(model)
@@ -56,7 +36,7 @@ def removed_volume_plot(series: dict, path, title: str = "") -> None:
 def profile_plot(u, initial, profiles: dict, path, title: str = "", bottom=None) -> None:
     """Worn profiles along a section over the initial one (thesis Fig. 6.2): u (m) along the
     section, w (m) the surface height; profiles: model -> w(u). A second panel shows depths."""
-    plt = _plt()
+    plt = pyplot()
     fig, (ax, bx) = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
     mm = 1e3
     ax.plot(u * mm, initial * mm, color="k", lw=1.2, label="initial")
@@ -83,7 +63,7 @@ def pareto_plot(rows: list[dict], error_key: str, cost_key: str, error_label: st
     """Error against cost, one point per run, the Pareto front (no run both cheaper and more
     accurate) joined by a step line; the reference run (error 0 by definition) drawn at the axis."""
     from .tradeoff import pareto_front
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     cost = np.array([r[cost_key] for r in rows], float)
     err = np.array([r[error_key] for r in rows], float)

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .pictures import pyplot, save_png
+
 
 def last_surface_file(out_dir: Path, wall: int) -> Path | None:
     files = sorted(p for p in Path(out_dir).glob(f"wall{wall}_*.vtu")
@@ -26,11 +28,9 @@ def view_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def surface_picture(out_dir, wall: int, title: str, path: Path | None = None) -> Path | None:
     """Writes wall<i>_worn.png from the wall's last surface file; returns its path (None when the
     run wrote no surface for that wall)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import meshio
     from matplotlib.collections import PolyCollection
+    plt = pyplot()
 
     src = last_surface_file(Path(out_dir), wall)
     if src is None:
@@ -63,8 +63,4 @@ def surface_picture(out_dir, wall: int, title: str, path: Path | None = None) ->
         fig.colorbar(coll, ax=ax, label="debris / element volume")
     fig.tight_layout()
     path = Path(path) if path else Path(out_dir) / f"wall{wall}_worn.png"
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=130)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save_png(fig, path, dpi=130)

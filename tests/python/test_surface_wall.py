@@ -250,3 +250,27 @@ def test_study_command(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "seed 1:" in out and (tmp_path / "convergence.png").is_file()
     assert main(["study", "convergence", "--out", str(tmp_path), "--points", "1"]) == 2
+
+
+def test_the_wall_counts_the_triangles_a_fold_turned_over():
+    # One huge deposit on a plate of 10 mm cells, its contact normal tilted (1, 0, 0.3), moves the
+    # touched vertices 11 mm sideways, farther than their edges: triangles around them turn over.
+    # The wall's own count must equal the normals' count (current . original normal <= 0), taken
+    # here with numpy.
+    v, t = plate(6, 6, 0.06, 0.06)
+    wall = c.SurfaceWall(v, t, solver="thesis")
+    assert wall.turned_over_triangles() == 0
+    tri = 31
+    centre = v[t[tri]].mean(axis=0)
+    normal = np.array([1.0, 0.0, 0.3]) / math.hypot(1.0, 0.3)
+    wall.deposit(tri, tuple(centre), tuple(normal), 1e-6)
+    wall.update()
+
+    def normals(x):
+        n = np.cross(x[t[:, 1]] - x[t[:, 0]], x[t[:, 2]] - x[t[:, 0]])
+        return n
+
+    n0, n = normals(np.asarray(wall.original_vertices())), normals(np.asarray(wall.vertices()))
+    expected = int(np.count_nonzero(np.einsum("ij,ij->i", n, n0) <= 0))
+    assert expected > 0
+    assert wall.turned_over_triangles() == expected

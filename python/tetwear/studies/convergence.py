@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..fsutil import atomic_write_bytes, atomic_write_text
+from ..pictures import png_bytes, pyplot
 
 CAP_CALLS = 10_001          # thesis Fig. 6.3: the limit its calls reached
 THESIS_RESCALINGS = 15      # thesis appendix D.2: its default limit
@@ -196,9 +197,7 @@ def run(out_dir, factors=None, seeds=(1, 2, 3, 4, 5), n: int = 8, cap: int = CAP
 
 
 def _plot(res: Result) -> bytes:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     seeds = sorted({r["seed"] for r in res.rows})
     panels = 3 if res.rounding else 2
@@ -250,10 +249,7 @@ def _plot(res: Result) -> bytes:
         ax[2].set_title("Rounding regime of a real run")
         ax[2].grid(True, alpha=0.25)
         ax[2].legend(fontsize=7)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=130)
-    plt.close(fig)
-    return buf.getvalue()
+    return png_bytes(fig, dpi=130)
 
 
 def add_study_parser(sub):

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..fsutil import atomic_write_bytes, atomic_write_text
+from ..pictures import png_bytes, pyplot
 
 COLUMNS = ["run", "model", "wear", "time_s", "particles", "on_screen", "discharged", "wall_contacts",
            "removed_volume_m3", "debris_m3", "held_debris_m3", "pending_debris_m3", "volume_abs_error_m3"]
@@ -114,9 +115,7 @@ def run(out_dir, flow_time_s=1.0, wear_time_s=0.2, load_time_s=None, coefficient
 
 
 def figure(rows, result) -> bytes:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.2), constrained_layout=True)
     styles = {"surface": ("C0", "-"), "surface_replica": ("C0", ":"), "tet": ("C3", "--"),
               "surface_wear": ("C0", "-"), "tet_wear": ("C3", "--")}
@@ -151,10 +150,7 @@ def figure(rows, result) -> bytes:
         a.set_xlabel("time since the snapshot (s)")
         a.grid(True, alpha=0.25)
         a.legend(fontsize=7)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    plt.close(fig)
-    return buf.getvalue()
+    return png_bytes(fig, dpi=120)
 
 
 def summary(result) -> str:

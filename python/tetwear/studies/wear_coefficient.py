@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from ..fsutil import atomic_write_bytes, atomic_write_text
+from ..pictures import png_bytes, pyplot
 
 COEFFICIENTS = (1e-6, 5e-6, 1e-5, 5e-5, 1e-4)     # thesis Figs. 6.5-6.7
 THESIS_BIN_STEPS = 3333                            # thesis Fig. 6.5
@@ -215,18 +216,8 @@ def write_outputs(out: Path, study: Study):
         atomic_write_bytes(out / "failures.png", failures_figure(study))
 
 
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def _png(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    _plt().close(fig)
-    return buf.getvalue()
+    return png_bytes(fig, dpi=120)
 
 
 _STYLE = {"surface": "-", "tet": "--"}
@@ -240,7 +231,7 @@ def volume_figure(study: Study) -> bytes:
     """Fig. 6.6 (bottom): removed volume against time (left, logarithmic) and divided by a K (right),
     one row per acceleration; surface solid, tet dashed (its removed + held debris dotted); the
     Archard debris / (a K) of each model's smallest K in thin black for reference."""
-    plt = _plt()
+    plt = pyplot()
     accs = sorted({r.acceleration for r in study.runs})
     ks = sorted({r.coefficient for r in study.runs})
     fig, ax = plt.subplots(len(accs), 2, figsize=(11, 3.8 * len(accs)), squeeze=False, constrained_layout=True)
@@ -281,7 +272,7 @@ def normalised_figure(study: Study) -> bytes:
     """Fig. 6.7: removed volume / (a K) against K at half and all of the duration, linear and
     logarithmic K; a third panel against a K at the end, where the accelerations meet if the product
     a K is all that matters. Each model and acceleration one colour; tet removed + held dotted."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(1, 3, figsize=(16, 4.6), constrained_layout=True)
     groups = _groups(study.runs)
     for g, ((model, a), runs) in enumerate(groups.items()):
@@ -320,7 +311,7 @@ def normalised_figure(study: Study) -> bytes:
 def failures_figure(study: Study) -> bytes:
     """Fig. 6.5: the surface wall's thesis-solver failures per bin of 3333 steps against time, one
     panel per K, one line per acceleration."""
-    plt = _plt()
+    plt = pyplot()
     runs = [r for r in study.runs if r.model == "surface"]
     ks = sorted({r.coefficient for r in runs})
     cols = 3
