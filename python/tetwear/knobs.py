@@ -5,18 +5,16 @@ run is the base scene with some knobs set) and `tetwear compare` (the scene with
     raw = apply_knobs(raw, {"wall_model": "surface", "acceleration": 100}, wearable_walls(raw), file)
 
 Knobs (besides any dotted scene key such as "walls[0].motion.amplitude_m", and "KEY[+]" = {...},
-which appends a table to the array KEY: "particles[+]"); the wall knobs act on
-every tet and surface wall of the scene alike (all five bars of the screen):
-    element_size_m         walls[i].element_size_m (meshed walls); structured surfaces get the
-                           segment counts of that spacing
+which appends a table to the array KEY: "particles[+]"):
     acceleration           wear.acceleration (the wear acceleration factor a)
     coefficient            wear.coefficient (Archard K)
-    update_interval_steps  walls[i].update_interval_steps (geometry update interval)
     dt_fraction            simulation.dt_fraction (time step / collision time; drops dt_s)
     end_time_s             simulation.end_time_s
     wall_model             "tet" or "surface": the wall rebuilt as that model on the same geometry
-    mode                   the tetrahedral wall's removal mode ("remove" or "collapse")
-    solver                 the surface wall's solver ("thesis" or "exact")
+and the knobs each wearable wall type declares with its fields (tetwear.walls.<type>, the `knobs`
+of its registration): tet element_size_m, update_interval_steps, mode; surface element_size_m
+(structured surfaces get the segment counts of that spacing), update_interval_steps, solver. The
+wall knobs act on every tet and surface wall of the scene alike (all five bars of the screen).
 """
 from __future__ import annotations
 
@@ -27,18 +25,46 @@ from typing import Any, Mapping
 
 from .errors import Raw, SceneError
 from .scene import set_dotted
+from .schema import Number, String
+from .walls import WALL_BUILDERS
+from .walls.base import COMMON_FIELDS
 
 WEARABLE_TYPES = ("tet", "surface")
-KNOB_NAMES = ("wall_model", "element_size_m", "acceleration", "coefficient", "update_interval_steps",
-              "dt_fraction", "end_time_s", "mode", "solver")
+SCENE_KNOBS = {"acceleration": Number(gt=0), "coefficient": Number(gt=0), "dt_fraction": Number(gt=0, le=1),
+               "end_time_s": Number(gt=0)}
 # Knobs applied first: they replace the wall table the others edit.
 _FIRST = ("wall_model",)
 
 
+def wall_knobs() -> dict:
+    """knob name -> {wall type: Knob} over the wearable wall types that declare it."""
+    out = {}
+    for type_name in WEARABLE_TYPES:
+        for name, knob in WALL_BUILDERS[type_name].knobs.items():
+            out.setdefault(name, {})[type_name] = knob
+    return out
+
+
+def knob_kinds() -> dict:
+    """Every named knob -> the kind of value a sweep may give it."""
+    kinds = {"wall_model": String(WEARABLE_TYPES), **SCENE_KNOBS}
+    for name, by_type in wall_knobs().items():
+        choices = sorted({c for k in by_type.values() for c in getattr(k.kind, "choices", None) or ()})
+        first = next(iter(by_type.values())).kind
+        kinds[name] = String(tuple(choices)) if choices else first
+    return kinds
+
+
+# The order in which knobs appear in a sweep run's label ("wall_model=tet,acceleration=1"), which
+# names its result folder: fixed so that existing sweep folders keep their names. A knob a wall type
+# adds later comes after these.
+_LABEL_ORDER = ("wall_model", "element_size_m", "acceleration", "coefficient", "update_interval_steps",
+                "dt_fraction", "end_time_s", "mode", "solver")
+KNOB_NAMES = tuple(sorted(knob_kinds(), key=lambda k: _LABEL_ORDER.index(k) if k in _LABEL_ORDER else len(_LABEL_ORDER)))
+
+
 def wall_fields(type_name: str) -> dict:
     """name -> Field of a registered wall type, including the keys every wall shares."""
-    from .walls import WALL_BUILDERS
-    from .walls.base import COMMON_FIELDS
     wt = WALL_BUILDERS.get(type_name)
     if wt is None:
         return {}
@@ -46,17 +72,7 @@ def wall_fields(type_name: str) -> dict:
 
 
 def registered(type_name: str) -> bool:
-    from .walls import WALL_BUILDERS
     return type_name in WALL_BUILDERS
-
-
-def mode_key() -> str | None:
-    """The tetrahedral wall's field whose choices include "collapse" (its removal-mode key)."""
-    for name, f in wall_fields("tet").items():
-        choices = getattr(f.kind, "choices", None)
-        if choices and "collapse" in choices:
-            return name
-    return None
 
 
 def wearable_walls(raw: Mapping) -> list[int]:
@@ -82,18 +98,6 @@ def wearable_wall(raw: Mapping, file: str, wall: int | None = None, key: str = "
             return sec["wall"]
     raise SceneError(file, key, "a scene with one tet or surface wall, a section on one of them, or the index of one",
                      Raw(f"{len(found)} such walls and no section on them"), "name the wall to measure")
-
-
-def structured_segments(table: Mapping, h: float) -> list[int]:
-    """Segment counts of a structured surface with spacing about h (m)."""
-    from . import surface_meshes as sm
-    shape = table.get("structured")
-    if shape == "plate":
-        lx, ly = table.get("plate_size_m", (0.2, 0.2))
-        return [max(1, round(lx / h)), max(1, round(ly / h))]
-    # grizzly_bar: along the length, across the mean width, up the sides.
-    mean_width = 0.5 * (sm.BAR_WIDTH_BACK_M + sm.BAR_WIDTH_FRONT_M)
-    return [max(1, round(sm.BAR_LENGTH_M / h)), max(1, round(mean_width / h)), max(1, round(sm.BAR_HEIGHT_M / h))]
 
 
 def convert_wall(table: Mapping, to: str, file: str, key: str, *, tet_geo=None, surface_structured=None,
@@ -122,7 +126,7 @@ def convert_wall(table: Mapping, to: str, file: str, key: str, *, tet_geo=None, 
         if segments is not None:
             out["segments"] = list(segments)
         elif table.get("element_size_m") is not None:
-            out["segments"] = structured_segments(out, float(table["element_size_m"]))
+            WALL_BUILDERS["surface"].knobs["element_size_m"].set(out, table["element_size_m"])
     if to == "tet":
         if tet_geo is not None:
             out["geo"] = str(tet_geo)
@@ -135,7 +139,7 @@ def convert_wall(table: Mapping, to: str, file: str, key: str, *, tet_geo=None, 
     return out
 
 
-WALL_KNOBS = ("wall_model", "element_size_m", "update_interval_steps", "mode", "solver")
+WALL_KNOBS = ("wall_model", *wall_knobs())
 
 
 def apply_knobs(raw: Mapping, knobs: Mapping[str, Any], walls, file: str, key_of=lambda k: k) -> dict:
@@ -190,59 +194,30 @@ def _wall_knob(out: dict, wall: int, name: str, value, file: str, where: str):
     table = out["walls"][wall]
     if name == "wall_model":
         out["walls"][wall] = convert_wall(table, value, file, where)
-    elif name == "element_size_m":
-        if table.get("structured") is not None:
-            table["segments"] = structured_segments(table, float(value))
-        else:
-            _wall_key(table, "element_size_m", file, where)
-            table["element_size_m"] = value
-    elif name == "update_interval_steps":
-        _wall_key(table, "update_interval_steps", file, where)
-        table["update_interval_steps"] = value
-    elif name == "mode":
-        mk = mode_key() if table.get("type") == "tet" else None
-        if mk is None:
-            raise SceneError(file, where, "mode only for a tet wall (removal or collapse)",
-                             Raw(f"a {table.get('type')} wall"), "set wall_model = \"tet\" in the same run")
-        table[mk] = value
-    elif name == "solver":
-        if table.get("type") != "surface":
-            raise SceneError(file, where, "solver only for a surface wall", Raw(f"a {table.get('type')} wall"),
-                             "set wall_model = \"surface\" in the same run")
-        table["solver"] = value
-
-
-def _wall_key(table, name, file, where):
-    if name not in wall_fields(table.get("type")):
-        raise SceneError(file, where, f"a knob the {table.get('type')} wall has",
-                         Raw(f"{table.get('type')} walls have no {name}"))
+        return
+    type_name = table.get("type")
+    knob = WALL_BUILDERS[type_name].knobs.get(name) if type_name in WALL_BUILDERS else None
+    if knob is None:
+        others = [t for t in wall_knobs().get(name, {}) if t != type_name]
+        raise SceneError(file, where, f"{name} only for a {' or '.join(others)} wall" if others else
+                         f"a knob the {type_name} wall has", Raw(f"a {type_name} wall"),
+                         f'set wall_model = "{others[0]}" in the same run' if others else None)
+    knob.set(table, value)
 
 
 def describe(scene, wall: int) -> dict:
-    """The knob values a built-or-validated scene runs with (for tables): wall model, element size
-    (explicit, or the structured spacing), a, K, update interval, dt and dt / collision time, end
-    time, mode and solver."""
+    """The knob values a built-or-validated scene runs with (for tables): wall model, a, K, dt and
+    dt / collision time, end time, and each wall knob as its wall type reads it (None where the
+    wall's type has no such knob: the mode of a surface wall)."""
     t = scene.walls[wall]
-    h = t.get("element_size_m")
-    if h is None and t.get("structured") is not None:
-        from . import surface_meshes as sm
-        seg = t.get("segments")
-        if t["structured"] == "plate":
-            seg = seg or [20, 20]
-            h = max(t["plate_size_m"][0] / seg[0], t["plate_size_m"][1] / seg[1])
-        else:
-            seg = seg or [180, 5, 3]
-            h = sm.BAR_LENGTH_M / seg[0]
     w = scene.wear
     dt = scene.dt_s()
     try:
         frac = dt / scene.collision_time_s()
     except Exception:   # a collision time the engine must compute and cannot here
         frac = math.nan
-    mk = mode_key()
-    return {"wall_model": t["type"], "element_size_m": h,
+    own = WALL_BUILDERS[t["type"]].knobs
+    return {"wall_model": t["type"],
+            **{name: (own[name].read(t) if name in own else None) for name in wall_knobs()},
             "acceleration": w["acceleration"] if w else None, "coefficient": w["coefficient"] if w else None,
-            "update_interval_steps": t.get("update_interval_steps"), "dt_s": dt, "dt_fraction": frac,
-            "end_time_s": scene.simulation["end_time_s"],
-            "mode": t.get(mk) if (mk and t["type"] == "tet") else None,
-            "solver": t.get("solver") if t["type"] == "surface" else None}
+            "dt_s": dt, "dt_fraction": frac, "end_time_s": scene.simulation["end_time_s"]}

@@ -116,8 +116,13 @@ def _measure(scene_path: str, out_dir: str, until: float | None, threads: int | 
             "threads": run.threads, "fingerprint": scene.fingerprint()}
 
 
+# Exit status of a run that a stability guard stopped: the knob was beyond its safe range. For a
+# sweep that is a result (where the knob stops being usable), not a failure of the run.
+STOPPED_BY_GUARD = 3
+
+
 def main(argv=None) -> int:
-    from .errors import TetwearError
+    from .errors import StabilityError, TetwearError
     p = argparse.ArgumentParser(prog="python -m tetwear.measured",
                                 description="run one scene and write its cost to OUT/cost.json")
     p.add_argument("scene")
@@ -127,6 +132,9 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     try:
         cost = _measure(a.scene, a.out, a.until, a.threads)
+    except StabilityError as e:
+        print(f"tetwear: error: {e}", file=sys.stderr)
+        return STOPPED_BY_GUARD
     except TetwearError as e:
         print(f"tetwear: error: {e}", file=sys.stderr)
         return 2

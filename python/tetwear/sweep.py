@@ -55,21 +55,7 @@ SCENE_FILE = "scene.toml"
 # --- the sweep file ---------------------------------------------------------------------------------
 
 def _knob_kinds() -> dict[str, Kind]:
-    mk = kn.mode_key()
-    modes = ("remove", "collapse")
-    if mk is not None:
-        modes = tuple(kn.wall_fields("tet")[mk].kind.choices)
-    return {
-        "wall_model": String(kn.WEARABLE_TYPES),
-        "element_size_m": Number(gt=0),
-        "acceleration": Number(gt=0),
-        "coefficient": Number(gt=0),
-        "update_interval_steps": Integer(ge=1),
-        "dt_fraction": Number(gt=0, le=1),
-        "end_time_s": Number(gt=0),
-        "mode": String(modes),
-        "solver": String(("thesis", "exact")),
-    }
+    return kn.knob_kinds()
 
 
 def _is_dotted(key: str) -> bool:
@@ -277,14 +263,17 @@ def run_meta(scene, wall: int) -> dict:
 def execute_run(folder: str, label: str, knobs: dict, meta: dict, timeout_s: float | None) -> dict:
     """One sweep run (a Dask task): the scene in its own measured process, then result.json. Never
     raises: a failure is returned (and written to failed.json) so the other runs go on."""
-    from .measured import MeasuredRunError, run_measured
+    from .measured import STOPPED_BY_GUARD, MeasuredRunError, run_measured
     d = Path(folder)
     (d / FAILED_FILE).unlink(missing_ok=True)
     t0 = time.perf_counter()
     try:
         cost = run_measured(d / SCENE_FILE, d, timeout_s=timeout_s)
     except MeasuredRunError as e:
-        info = {"label": label, "status": "failed", "error": str(e), "returncode": e.returncode,
+        # A run stopped by its stability guard is an outcome (the knob's safe range), kept apart
+        # from runs that failed (bad input, a crash).
+        status = "stopped" if e.returncode == STOPPED_BY_GUARD else "failed"
+        info = {"label": label, "status": status, "error": str(e), "returncode": e.returncode,
                 "wall_s": time.perf_counter() - t0}
         atomic_write_text(d / FAILED_FILE, json.dumps(info, indent=1) + "\n")
         return info
@@ -392,17 +381,19 @@ def _echo_status(s: dict, echo):
              f"{c['peak_rss_mb']:.0f} MB peak")
     else:
         first = s.get("error", "").strip().splitlines()
-        echo(f"FAILED {s['label']}: {first[-1] if first else 'no message'}")
+        echo(f"{s['status'].upper()} {s['label']}: {first[-1] if first else 'no message'}")
 
 
 def summary(statuses: list[dict]) -> str:
     done = sum(s["status"] == "done" for s in statuses)
     skipped = sum(s["status"].startswith("skipped") for s in statuses)
+    stopped = [s for s in statuses if s["status"] == "stopped"]
     failed = [s for s in statuses if s["status"] == "failed"]
-    lines = [f"{done} run(s) done, {skipped} skipped, {len(failed)} failed"]
-    for s in failed:   # the last line is the stop message; the full error is in the run's failed.json
+    lines = [f"{done} run(s) done, {skipped} skipped, {len(stopped)} stopped by a stability guard, "
+             f"{len(failed)} failed"]
+    for s in stopped + failed:   # the last line is the stop message; the full error is in failed.json
         err = s.get("error", "").strip().splitlines()
         lines.append(f"  {s['label']}: {err[-1] if err else 'no message'}")
-    if failed:
+    if stopped or failed:
         lines.append("  (full errors: runs/<label>/failed.json)")
     return "\n".join(lines)

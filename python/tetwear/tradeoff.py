@@ -81,7 +81,8 @@ def load_failures(results_dir) -> list[dict]:
             continue
         label = info.get("label", f.parent.name)
         if planned is None or label in planned:
-            out.append({"label": label, "error": str(info.get("error", "")).strip()})
+            out.append({"label": label, "status": info.get("status", "failed"),
+                        "error": str(info.get("error", "")).strip()})
     return out
 
 
@@ -312,12 +313,13 @@ def _fmt(v, kind="g"):
 
 
 def failures_text(failed: list[dict], width: int = 240) -> str:
-    """One line per failed run: its label and the last line of its error (the stop message)."""
+    """One line per run without a result: STOPPED (a stability guard: the knob's safe range) or
+    FAILED, its label and the last line of its error (the stop message)."""
     lines = []
     for f in failed:
         msg = f["error"].splitlines()[-1] if f["error"] else "no message"
         msg = re.sub(r"^tetwear: error: (\S+scene\.toml: )?", "", msg)   # the run's own scene file
-        lines.append(f"  FAILED {f['label']}: {msg if len(msg) <= width else msg[:width - 3] + '...'}")
+        lines.append(f"  {f.get('status', 'failed').upper()} {f['label']}: {msg if len(msg) <= width else msg[:width - 3] + '...'}")
     return "\n".join(lines)
 
 

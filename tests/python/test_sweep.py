@@ -2,7 +2,11 @@
 finished runs, and a failing run reported while the others finish (synchronous scheduler and one
 real Dask LocalCluster). Runs are tiny: 9 spheres on a 4 x 4 surface plate for 100 steps."""
 import json
+import os
+import subprocess
+import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -178,7 +182,9 @@ def test_finished_runs_are_skipped_and_a_failed_run_is_reported(tmp_path):
     assert st3["acceleration=3"]["status"] == "done"
 
 
-def test_local_dask_cluster_runs_and_reports_a_failure(tmp_path, capsys):
+def test_local_dask_cluster_runs_and_reports_a_failure(tmp_path):
+    # Through the installed command, as a user runs it: the LocalCluster's worker processes are
+    # spawned from the `tetwear` console script, which must not run the command again in them.
     pytest.importorskip("distributed")
     p = write(tmp_path, """\
         base_scene = "base.toml"
@@ -187,11 +193,35 @@ def test_local_dask_cluster_runs_and_reports_a_failure(tmp_path, capsys):
         [[runs]]
         name = "broken"
         "walls[0]" = { type = "surface", geo = "broken.geo" }
+        [[runs]]
+        name = "unstable"
+        dt_fraction = 0.9
         """)
     out = tmp_path / "res"
-    assert main(["sweep", str(p), "--out", str(out), "--workers", "2"]) == 1   # 1: a run failed
-    text = capsys.readouterr().out
-    assert "1 run(s) done, 0 skipped, 1 failed" in text
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    r = subprocess.run([str(Path(sys.executable).parent / "tetwear"), "sweep", str(p), "--out", str(out),
+                        "--workers", "2"], capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 1, r.stdout + r.stderr          # 1: a run failed (the broken one)
+    assert "1 run(s) done, 0 skipped, 1 stopped by a stability guard, 1 failed" in r.stdout
+    assert "unstable: tetwear: error:" in r.stdout and "safe range" in r.stdout
     assert (out / "runs" / "acceleration=2" / "result.json").is_file()
     status = json.loads((out / "sweep_status.json").read_text())
-    assert {s["label"]: s["status"] for s in status} == {"acceleration=2": "done", "broken": "failed"}
+    assert {s["label"]: s["status"] for s in status} == {"acceleration=2": "done", "broken": "failed",
+                                                          "unstable": "stopped"}
+
+
+def test_a_sweep_whose_runs_only_stop_at_their_guards_succeeds(tmp_path):
+    # A knob beyond its safe range is what a sweep is there to find: such runs are results.
+    p = write(tmp_path, """\
+        base_scene = "base.toml"
+        [[runs]]
+        acceleration = 2
+        [[runs]]
+        name = "unstable"
+        dt_fraction = 0.9
+        """)
+    out = tmp_path / "res"
+    assert main(["sweep", str(p), "--out", str(out), "--scheduler", "synchronous"]) == 0
+    status = json.loads((out / "sweep_status.json").read_text())
+    assert {s["label"]: s["status"] for s in status} == {"acceleration=2": "done", "unstable": "stopped"}

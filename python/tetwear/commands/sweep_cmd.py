@@ -10,8 +10,10 @@ def add_parser(subparsers):
         description="Validate SWEEP.toml and every run's scene (a bad file exits with status 2 and runs "
                     "nothing), then run each run in its own folder DIR/runs/<label> on Dask distributed: a "
                     "local cluster (processes, one thread each) by default, or the scheduler at ADDRESS "
-                    "(its workers must see DIR and import tetwear). Finished runs are skipped on a rerun; a "
-                    "failed run is reported and the others go on (exit status 1 if any failed).")
+                    "(its workers must see DIR and import tetwear). Finished runs are skipped on a rerun. A run "
+                    "that a stability guard stops (a knob beyond its safe range) is a result, reported "
+                    "with its safe range; a run that fails (bad input, a crash) is reported and the others "
+                    "go on (exit status 1 if any failed).")
     p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file")
     p.add_argument("--out", metavar="DIR", default=None, help="results folder (default sweeps/<sweep file name>)")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,

@@ -9,9 +9,9 @@ motion and adds it to the simulation; builders only make the geometry.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field as dc_field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -204,28 +204,56 @@ class BuildContext:
 Builder = Callable[[dict, BuildContext], Any]
 
 
+@dataclass(frozen=True)
+class Knob:
+    """A speed knob of a wall type, by the name `tetwear sweep` and `tetwear compare` use for it:
+    how it is set on a raw [[walls]] table (before validation), how its value is read back from a
+    validated one (for the tables of a sweep), and what values a sweep file may give it."""
+    doc: str
+    kind: Any                                   # a schema Kind: the values a sweep may set
+    set: Callable[[dict, Any], None]            # set(raw wall table, value)
+    read: Callable[[Mapping], Any]              # read(validated wall table) -> value or None
+
+
+def key_knob(field: Field, doc: str = "") -> Knob:
+    """The knob that sets one field of the wall's table, under the field's own name and kind."""
+    def set_key(table, value):
+        table[field.name] = value
+    return Knob(doc or field.doc, field.kind, set_key, lambda table: table.get(field.name))
+
+
 @dataclass
 class WallType:
+    """A registered wall type: its [[walls]] fields, its builder, and its speed knobs."""
     name: str
     fields: Sequence[Field]
     build: Builder
     doc: str = ""
     checks: Sequence = ()
+    knobs: Mapping[str, Knob] = dc_field(default_factory=dict)
 
     def table(self) -> Table:
         type_field = Field("type", String((self.name,)), self.name, "wall type")
         return Table([type_field, *self.fields, *COMMON_FIELDS], doc=self.doc, checks=self.checks)
+
+    def field(self, name: str) -> Field:
+        return next(f for f in self.fields if f.name == name)
 
 
 # name -> WallType. Filled by the modules that `walls/__init__.py` imports.
 WALL_BUILDERS: dict[str, WallType] = {}
 
 
-def wall_type(name: str, fields: Sequence[Field], doc: str = "", checks: Sequence = ()):
-    """Decorator that registers builder(table, ctx) as wall type `name` with its fields."""
+def wall_type(name: str, fields: Sequence[Field], doc: str = "", checks: Sequence = (),
+              knobs: Callable[[WallType], Mapping[str, Knob]] | None = None):
+    """Decorator that registers builder(table, ctx) as wall type `name` with its fields; knobs(wall
+    type) returns its speed knobs by name (it may use the type's fields, e.g. key_knob)."""
     def register(build: Builder) -> Builder:
         if name in WALL_BUILDERS:
             raise RuntimeError(f"wall type {name!r} registered twice")
-        WALL_BUILDERS[name] = WallType(name, list(fields), build, doc, list(checks))
+        wt = WallType(name, list(fields), build, doc, list(checks))
+        if knobs is not None:
+            wt.knobs = dict(knobs(wt))
+        WALL_BUILDERS[name] = wt
         return build
     return register

@@ -11,14 +11,53 @@ import numpy as np
 
 from ..errors import Raw
 from ..schema import ABSENT, Boolean, Field, FilePath, Integer, ListOf, Number, String, Vector, exactly_one
-from .base import wall_type
+from .base import Knob, key_knob, wall_type
 from .mesh import SURFACE_SUFFIXES, read_surface
 
 SOLVERS = ("thesis", "exact")
 STRUCTURED = ("grizzly_bar", "plate")
-# Segments per structured shape: grizzly bar (along, across, up) as in the thesis (DESIGN sec. 7);
-# plate (x, y).
+# Segments per structured shape: grizzly bar (along, across, up) as in the thesis's screen (180
+# along each bar, 5 across, 3 up the sides); plate (x, y).
 DEFAULT_SEGMENTS = {"grizzly_bar": [180, 5, 3], "plate": [20, 20]}
+
+
+def segments_for_spacing(table, h: float) -> list[int]:
+    """Segment counts of a structured surface with spacing about h (m)."""
+    from .. import surface_meshes as sm
+    if table.get("structured") == "plate":
+        lx, ly = table.get("plate_size_m", (0.2, 0.2))
+        return [max(1, round(lx / h)), max(1, round(ly / h))]
+    # grizzly_bar: along the length, across the mean width, up the sides.
+    mean_width = 0.5 * (sm.BAR_WIDTH_BACK_M + sm.BAR_WIDTH_FRONT_M)
+    return [max(1, round(sm.BAR_LENGTH_M / h)), max(1, round(mean_width / h)), max(1, round(sm.BAR_HEIGHT_M / h))]
+
+
+def element_size(table) -> float | None:
+    """The wall's element size (m): element_size_m of a geo, else the spacing of a structured
+    surface (the longer side of a plate's cells, a bar's segment length), else None."""
+    h = table.get("element_size_m")
+    if h is not None or table.get("structured") is None:
+        return h
+    from .. import surface_meshes as sm
+    seg = table.get("segments") or DEFAULT_SEGMENTS[table["structured"]]
+    if table["structured"] == "plate":
+        return max(table["plate_size_m"][0] / seg[0], table["plate_size_m"][1] / seg[1])
+    return sm.BAR_LENGTH_M / seg[0]
+
+
+def _set_element_size(table, h):
+    # A structured surface gets the segment counts of that spacing, a meshed one the gmsh size.
+    if table.get("structured") is not None:
+        table["segments"] = segments_for_spacing(table, float(h))
+    else:
+        table["element_size_m"] = h
+
+
+def _knobs(wt):
+    return {"element_size_m": Knob("element size: gmsh size of a geo, or the spacing of a structured surface",
+                                   Number(gt=0), _set_element_size, element_size),
+            "update_interval_steps": key_knob(wt.field("update_interval_steps")),
+            "solver": key_knob(wt.field("solver"))}
 
 
 def _check(values, where):
@@ -78,6 +117,7 @@ def _check(values, where):
         Field("companion_tolerance_m", Number(gt=0), 1e-7, "distance within which two vertices coincide"),
     ],
     checks=[_check],
+    knobs=_knobs,
 )
 def build(table, ctx):
     c = ctx.core

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import InputError, Raw
 from ..schema import ABSENT, REQUIRED, Field, FilePath, Integer, Number, String
-from .base import wall_type
+from .base import key_knob, wall_type
 
 MODES = ("remove", "collapse")
 
@@ -35,6 +35,7 @@ MODES = ("remove", "collapse")
         Field("cell_size_m", Number(ge=0), 0.0,
               "contact-surface grid cell size (0: chosen from the triangle sizes)"),
     ],
+    knobs=lambda wt: {name: key_knob(wt.field(name)) for name in ("element_size_m", "update_interval_steps", "mode")},
 )
 def build(table, ctx):
     from .. import meshing
