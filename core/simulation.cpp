@@ -508,20 +508,18 @@ StepStats Simulation::stats() const {
   return s;
 }
 
+// Listed once for save and load; the per-particle wall histories, inserters and walls follow, each
+// count checked against the scene on load.
+template <class Self, class V>
+void Simulation::state_fields(Self& s, V& v) {
+  v(s.dt_, s.time_, s.step_, s.total_debris_, s.deleted_, s.pp_contacts_, s.wall_contacts_, s.elastic_energy_,
+    s.forces_valid_, s.particles_, s.neighbors_);
+}
+
 std::vector<char> Simulation::save_state() const {
   StateWriter w;
   w.tag("tetwear-simulation-v1");
-  w.put(dt_);
-  w.put(time_);
-  w.put(step_);
-  w.put(total_debris_);
-  w.put(deleted_);
-  w.put(pp_contacts_);
-  w.put(wall_contacts_);
-  w.put(elastic_energy_);
-  w.put(forces_valid_);
-  particles_.save_state(w);
-  neighbors_.save_state(w);
+  state_fields(*this, w);
   w.put<uint64_t>(wall_history_.size());
   for (const auto& h : wall_history_) w.put_vector(h);
   w.put<uint64_t>(inserters_.size());
@@ -537,17 +535,7 @@ std::vector<char> Simulation::save_state() const {
 void Simulation::load_state(const std::vector<char>& bytes) {
   StateReader r(bytes.data(), bytes.size());
   r.expect_tag("tetwear-simulation-v1");
-  dt_ = r.get<double>();
-  time_ = r.get<double>();
-  step_ = r.get<int64_t>();
-  total_debris_ = r.get<double>();
-  deleted_ = r.get<size_t>();
-  pp_contacts_ = r.get<size_t>();
-  wall_contacts_ = r.get<size_t>();
-  elastic_energy_ = r.get<double>();
-  forces_valid_ = r.get<bool>();
-  particles_.load_state(r);
-  neighbors_.load_state(r);
+  state_fields(*this, r);
   wall_candidates_.invalidate();  // not state: rebuilt at the next force evaluation
   const auto nh = r.get<uint64_t>();
   if (nh != particles_.size()) throw std::runtime_error("checkpoint is corrupt: wall history count");

@@ -87,6 +87,8 @@ class Simulation {
   void load_state(const std::vector<char>& bytes);
 
  private:
+  template <class Self, class V>
+  static void state_fields(Self& s, V& v);  // the engine's own checkpointed fields (simulation.cpp)
   // Forces and torques of every contact; with kick_dt > 0 also the second half kick of velocity
   // Verlet over kick_dt, in the same pass over the particles.
   void compute_forces(double kick_dt);

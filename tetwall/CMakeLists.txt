@@ -8,7 +8,8 @@ add_library(tetwear_tetwall STATIC
   tet/tet_mesh.cpp
   tet/tet_wall.cpp
   tet/tet_wall_topology.cpp
-  tet/collapse.cpp
+  tet/removal_strategy.cpp
+  tet/collapse_strategy.cpp
   tet/validity_checks.cpp
 )
 target_include_directories(tetwear_tetwall PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)

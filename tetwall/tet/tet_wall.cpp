@@ -1,6 +1,7 @@
-// The tetrahedral wall: construction, contacts, debris booking, removal-mode cascade, output and
-// checkpoints. Topology (fragments, holes, surface updates) is in tet_wall_topology.cpp, collapse
-// mode in collapse.cpp.
+// The tetrahedral wall: construction, contacts, debris booking, the removal cascade and carry rule
+// (shared by both modes), output and checkpoints. Topology (fragments, holes, surface updates) is
+// in tet_wall_topology.cpp; what each mode does with the debris in removal_strategy.cpp and
+// collapse_strategy.cpp.
 #include "tet_wall.h"
 
 #include <algorithm>
@@ -111,13 +112,21 @@ TetWall::TetWall(std::vector<Vec3> nodes, std::vector<Tet> tets, const std::vect
   dir_.assign(m, Vec3::Zero());
   queued_.assign(m, 0);
   doomed_.assign(m, 0);
-  if (params_.mode == TetWallMode::collapse) {
-    pending_.assign(4 * static_cast<size_t>(m), 0.0);
-    pending_listed_.assign(4 * static_cast<size_t>(m), 0);
-  }
   visit_epoch_.assign(m, 0);
   visit_group_.assign(m, -1);
   init_topology();
+  strategy_ = make_wear_strategy(params_.mode, *this);
+}
+
+TetWall::~TetWall() = default;
+
+uint32_t TetWall::next_epoch() {
+  if (++epoch_ == 0) {
+    std::fill(visit_epoch_.begin(), visit_epoch_.end(), 0);
+    std::fill(node_epoch_.begin(), node_epoch_.end(), 0);
+    epoch_ = 1;
+  }
+  return epoch_;
 }
 
 int TetWall::face_of_triangle(int tri) const {
@@ -166,22 +175,8 @@ void TetWall::deposit(const WallContactRecord& c, double q) {
     unwearable_.add(q);
     return;
   }
-  const int t = slot / 4;
   const Vec3 wear_dir = -q * c.normal_body;  // into the wall: the contact normal points out of it
-  if (params_.mode == TetWallMode::collapse) {
-    const Vec3i f = tet_face(tets_[t], slot % 4);
-    if (!(pinned_[f[0]] && pinned_[f[1]] && pinned_[f[2]])) {
-      pending_[slot] += q;
-      dir_[t] += wear_dir;
-      if (!pending_listed_[slot]) {
-        pending_listed_[slot] = 1;
-        pending_faces_.push_back(slot);
-      }
-      return;
-    }
-    // No node of this face may move: it wears by whole-element removal instead.
-  }
-  add_debris(t, q, wear_dir);
+  if (!strategy_->deposit(slot, q, wear_dir)) add_debris(slot / 4, q, wear_dir);
 }
 
 void TetWall::add_debris(int t, double q, const Vec3& dir_weighted) {
@@ -202,15 +197,9 @@ void TetWall::end_step(double t, int64_t step) {
 
 void TetWall::update(double t) {
   ++updates_;
-  if (params_.mode == TetWallMode::remove && overfull_.empty()) return;  // nothing to do: O(1)
+  if (strategy_->idle()) return;  // nothing to do: O(1)
   const auto start = std::chrono::steady_clock::now();
-  if (params_.mode == TetWallMode::collapse) {
-    collapse_update(t);
-  } else {
-    std::vector<int> doomed;
-    cascade(doomed);
-    finalize(t, doomed);
-  }
+  strategy_->update(t);
   update_time_s_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
@@ -247,11 +236,7 @@ void TetWall::cascade(std::vector<int>& doomed) {
     removed_.add(vol_[t]);
     double held = debris_[t];
     debris_[t] = 0.0;
-    if (!pending_.empty())  // collapse mode: debris still waiting on its faces goes with it
-      for (int k = 0; k < 4; ++k) {
-        held += pending_[4 * t + k];
-        pending_[4 * t + k] = 0.0;
-      }
+    strategy_->take_pending_of(t, held);  // debris still waiting on its faces goes with it
     carry(t, held - vol_[t], queue);
     // From now on dir_ of this tet sums only the packets it forwards, so debris that passed
     // through it keeps its own direction (and a packet cannot bounce straight back).
@@ -315,20 +300,7 @@ void TetWall::carry(int from, double pool, std::vector<int>& queue) {
     const double share = (i + 1 == n) ? pool - given : pool * (w[i] / sum);
     given += share;
     const int nb = nbs[i];
-    if (params_.mode == TetWallMode::collapse && !doomed_[nb]) {
-      // Collapse mode: the carried debris moves the face it uncovers (exposed after this update).
-      const int slot = 4 * nb + face_towards(nb, from);
-      const Vec3i f = tet_face(tets_[nb], slot % 4);
-      if (!(pinned_[f[0]] && pinned_[f[1]] && pinned_[f[2]])) {
-        pending_[slot] += share;
-        dir_[nb] += share * u;
-        if (!pending_listed_[slot]) {
-          pending_listed_[slot] = 1;
-          pending_faces_.push_back(slot);
-        }
-        continue;
-      }
-    }
+    if (!doomed_[nb] && strategy_->receive_carried(nb, from, share, u)) continue;
     debris_[nb] += share;
     dir_[nb] += share * u;
     if (!queued_[nb] && (doomed_[nb] || debris_[nb] >= vol_[nb])) {
@@ -370,8 +342,7 @@ std::vector<WallField> TetWall::surface_fields() const {
     const int slot = tri_face_[id];
     const int t = slot / 4;
     double held = debris_[t];
-    if (!pending_.empty())
-      for (int k = 0; k < 4; ++k) held += pending_[4 * t + k];
+    strategy_->add_pending_of(t, held);
     frac.values.push_back((vol0_[t] - vol_[t] + held) / vol0_[t]);
     owner.values.push_back(t);
     nowear.values.push_back((face_flags_[slot] & kNowear) ? 1.0 : 0.0);
@@ -389,8 +360,7 @@ void TetWall::live_tets(std::vector<Vec3>& nodes_world, std::vector<Tet>& tets,
   for (int t = 0; t < tet_count(); ++t) {
     if (!alive_[t]) continue;
     double held = debris_[t];
-    if (!pending_.empty())
-      for (int k = 0; k < 4; ++k) held += pending_[4 * t + k];
+    strategy_->add_pending_of(t, held);
     tets.push_back(tets_[t]);
     debris_fraction.push_back((vol0_[t] - vol_[t] + held) / vol0_[t]);
     ids.push_back(t);
@@ -406,8 +376,7 @@ TetWallStats TetWall::stats() const {
       live.add(vol_[t]);
       ++s.live_elements;
     }
-  for (int slot : pending_faces_) held.add(pending_[slot]);
-  held.add(-debt_);
+  strategy_->add_held(held);
   s.total_debris_m3 = total_.value();
   s.removed_volume_m3 = removed_.value();
   s.held_debris_m3 = held.value();
@@ -425,11 +394,7 @@ TetWallStats TetWall::stats() const {
   s.updates = updates_;
   s.stale_features = stale_;
   s.carry_limit_hits = carry_hits_;
-  s.collapse_moves = collapse_moves_;
-  s.collapse_clamps = collapse_clamps_;
-  s.collapse_rejected_moves = collapse_rejected_;
-  s.degenerate_removed = degenerate_removed_;
-  s.collapse_debt_m3 = debt_;
+  strategy_->add_stats(s);
   s.update_time_s = update_time_s_;
   return s;
 }
@@ -437,43 +402,14 @@ TetWallStats TetWall::stats() const {
 // --- checkpoints ---------------------------------------------------------------------------------
 
 void TetWall::save_state(StateWriter& w) const {
-  w.tag("tet_wall");
-  w.put<int>(static_cast<int>(params_.mode));
-  w.put<uint64_t>(nodes_.size());
-  w.put<uint64_t>(tets_.size());
-  w.put_vector(nodes_);
-  w.put_vector(vol_);
-  w.put_vector(alive_);
-  w.put_vector(debris_);
-  w.put_vector(dir_);
-  w.put_vector(face_tri_);
-  w.put_vector(tri_face_);
-  mesh_.save_state(w);
-  w.put_vector(overfull_);
-  w.put_vector(queued_);
-  w.put_vector(pending_);
-  w.put_vector(pending_faces_);
-  w.put_vector(pending_listed_);
-  w.put(debt_);
-  w.put_vector(node_live_);
-  w.put_vector(edge_live_);
-  w.put_vector(touches_);
-  for (int64_t v : {chi_v_, chi_e_, chi_f_, chi_t_, components_, holes_}) w.put(v);
-  w.put_vector(comp_);
-  w.put_vector(label_live_);
-  w.put_vector(label_anchor_);
-  w.put_vector(label_vol0_);
-  for (const CompensatedSum* s : {&total_, &removed_, &lost_, &unwearable_, &fragment_volume_, &fragment_debris_})
-    w.put(*s);
-  for (int64_t v : {removed_elements_, fragment_elements_, updates_, stale_, carry_hits_, collapse_moves_,
-                    collapse_clamps_, collapse_rejected_, degenerate_removed_, steps_since_update_})
-    w.put(v);
-  w.put_vector(fragments_);
-  w.put_vector(hole_events_);
+  w.section("tet_wall", kStateVersion);
+  w(static_cast<int>(params_.mode), static_cast<uint64_t>(nodes_.size()), static_cast<uint64_t>(tets_.size()));
+  state_fields(*this, w);
+  strategy_->save_state(w);
 }
 
 void TetWall::load_state(StateReader& r) {
-  r.expect_tag("tet_wall");
+  r.section("tet_wall", kStateVersion, kStateVersion);
   const int mode = r.get<int>();
   const auto nn = r.get<uint64_t>(), nt = r.get<uint64_t>();
   if (mode != static_cast<int>(params_.mode) || nn != nodes_.size() || nt != tets_.size())
@@ -481,35 +417,8 @@ void TetWall::load_state(StateReader& r) {
                              " nodes and " + std::to_string(nt) + " tets (mode " + std::to_string(mode) +
                              ") in the checkpoint, " + std::to_string(nodes_.size()) + " nodes and " +
                              std::to_string(tets_.size()) + " tets in the scene");
-  r.get_vector(nodes_);
-  r.get_vector(vol_);
-  r.get_vector(alive_);
-  r.get_vector(debris_);
-  r.get_vector(dir_);
-  r.get_vector(face_tri_);
-  r.get_vector(tri_face_);
-  mesh_.load_state(r);
-  r.get_vector(overfull_);
-  r.get_vector(queued_);
-  r.get_vector(pending_);
-  r.get_vector(pending_faces_);
-  r.get_vector(pending_listed_);
-  debt_ = r.get<double>();
-  r.get_vector(node_live_);
-  r.get_vector(edge_live_);
-  r.get_vector(touches_);
-  for (int64_t* v : {&chi_v_, &chi_e_, &chi_f_, &chi_t_, &components_, &holes_}) *v = r.get<int64_t>();
-  r.get_vector(comp_);
-  r.get_vector(label_live_);
-  r.get_vector(label_anchor_);
-  r.get_vector(label_vol0_);
-  for (CompensatedSum* s : {&total_, &removed_, &lost_, &unwearable_, &fragment_volume_, &fragment_debris_})
-    *s = r.get<CompensatedSum>();
-  for (int64_t* v : {&removed_elements_, &fragment_elements_, &updates_, &stale_, &carry_hits_, &collapse_moves_,
-                     &collapse_clamps_, &collapse_rejected_, &degenerate_removed_, &steps_since_update_})
-    *v = r.get<int64_t>();
-  r.get_vector(fragments_);
-  r.get_vector(hole_events_);
+  state_fields(*this, r);
+  strategy_->load_state(r);
   doomed_.assign(tets_.size(), 0);
   killed_.clear();
   visit_epoch_.assign(tets_.size(), 0);

@@ -11,8 +11,12 @@
 // end_step() applies what accumulated:
 //  - removal mode: a tet whose debris reaches its volume is removed; the excess is carried to the
 //    live tets BEHIND it along its wear direction (carry rule, see tet_wall.cpp), which may cascade.
-//  - collapse mode (collapse.cpp): the exposed nodes of the touched faces move inward so that the
+//  - collapse mode (collapse_strategy.cpp): the exposed nodes of the touched faces move inward so that the
 //    swept volume equals the debris; tets that degenerate are removed, their remaining volume booked.
+//
+// The two modes are two WearStrategy classes (removal_strategy.h, collapse_strategy.h), one chosen
+// from params.mode when the wall is built; the wall keeps the mesh, the accumulators, the cascade,
+// the topology and the balances that both share.
 //
 // Nothing lost (two exact balances, each term reported by stats()):
 //   total_debris = removed_volume + held_debris + lost_debris + unwearable_debris + fragment_debris
@@ -39,12 +43,14 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "core/triangle_mesh.h"
 #include "core/wall.h"
 #include "tet_mesh.h"
+#include "wear_strategy.h"
 
 namespace tw {
 
@@ -114,6 +120,10 @@ class TetWall : public Wall {
   // group faces that are not on the boundary, or mesh parts that are not anchored.
   TetWall(std::vector<Vec3> nodes, std::vector<Tet> tets, const std::vector<Vec3i>& anchor_faces = {},
           const std::vector<Vec3i>& nowear_faces = {}, TetWallParams params = TetWallParams());
+  ~TetWall() override;
+  // The strategy refers to its wall: a wall stays where it was built.
+  TetWall(const TetWall&) = delete;
+  TetWall& operator=(const TetWall&) = delete;
 
   std::string kind() const override { return "tet"; }
   void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const override;
@@ -169,9 +179,24 @@ class TetWall : public Wall {
   std::string verify(bool embedding = true) const;
 
  private:
+  friend class RemovalStrategy;
+  friend class CollapseStrategy;
   static constexpr uint8_t kAnchor = 1, kNowear = 2;
+  static constexpr uint32_t kStateVersion = 2;  // 2: the mode's own state after the wall's
 
-  // removal (tet_wall.cpp)
+  // The checkpointed state the modes share, listed once for writing and reading (the mode and the
+  // mesh size are written before it, the strategy's own state after it).
+  template <class Self, class V>
+  static void state_fields(Self& w, V& v) {
+    v(w.nodes_, w.vol_, w.alive_, w.debris_, w.dir_, w.face_tri_, w.tri_face_, w.mesh_, w.overfull_, w.queued_);
+    v(w.node_live_, w.edge_live_, w.touches_, w.chi_v_, w.chi_e_, w.chi_f_, w.chi_t_, w.components_, w.holes_,
+      w.comp_, w.label_live_, w.label_anchor_, w.label_vol0_);
+    v(w.total_, w.removed_, w.lost_, w.unwearable_, w.fragment_volume_, w.fragment_debris_);
+    v(w.removed_elements_, w.fragment_elements_, w.updates_, w.stale_, w.carry_hits_, w.steps_since_update_);
+    v(w.fragments_, w.hole_events_);
+  }
+
+  // removal cascade and carry rule, shared by both modes (tet_wall.cpp)
   void add_debris(int t, double q, const Vec3& dir_weighted);
   void cascade(std::vector<int>& doomed);
   void carry(int from, double pool, std::vector<int>& queue);
@@ -188,15 +213,6 @@ class TetWall : public Wall {
   void label_add(int label, int64_t n, int64_t anchors, double vol0);
   void update_surface(const std::vector<int>& killed);
   Vec3 centroid(int t) const;
-  // collapse (collapse.cpp)
-  void collapse_update(double time);
-  void pay_debt();
-  void tidy_pending();
-  void pending_to_accumulators();
-  // 0: valid; 1: a changed tet would not be positive; 2: the moved surface would intersect the
-  // surface (involved gets the moved nodes of the intersecting triangles).
-  int check_move(const std::vector<int>& moved, const std::vector<int>& affected, double s,
-                 std::vector<int>& involved);
   uint32_t next_epoch();
   int face_towards(int t, int nb) const;  // local face of t shared with nb
 
@@ -213,13 +229,9 @@ class TetWall : public Wall {
   bool has_anchor_ = false;
   double initial_volume_ = 0.0;
 
-  // debris waiting for the next update
-  std::vector<int> overfull_;             // removal: tets whose debris reached their volume
+  // debris waiting for the next update: tets whose debris reached their volume
+  std::vector<int> overfull_;
   std::vector<uint8_t> queued_;
-  std::vector<double> pending_;           // collapse: per face slot, debris not yet moved
-  std::vector<int> pending_faces_;
-  std::vector<uint8_t> pending_listed_;
-  double debt_ = 0.0;
 
   // topology: chi = V - E + F - T over live tets; labels of the face-connected live components and
   // the node-touches between different labels (pair -> number of nodes where both have live tets)
@@ -245,18 +257,16 @@ class TetWall : public Wall {
   std::vector<uint32_t> visit_epoch_, node_epoch_;
   std::vector<int> visit_group_;
   uint32_t epoch_ = 0;
-  std::vector<Vec3> disp_;                // collapse: per node displacement of this move
-  std::vector<int> node_mark_;            // collapse: per node local index, -1 when unused
-  std::vector<uint8_t> blocked_;          // collapse: nodes held still for the rest of an update
 
   // results
   CompensatedSum total_, removed_, lost_, unwearable_, fragment_volume_, fragment_debris_;
   int64_t removed_elements_ = 0, fragment_elements_ = 0, updates_ = 0, stale_ = 0, carry_hits_ = 0;
-  int64_t collapse_moves_ = 0, collapse_clamps_ = 0, collapse_rejected_ = 0, degenerate_removed_ = 0;
   int64_t steps_since_update_ = 0;
   double update_time_s_ = 0.0;            // measurement only: not part of the state
   std::vector<TetFragmentEvent> fragments_;
   std::vector<TetHoleEvent> hole_events_;
+
+  std::unique_ptr<WearStrategy> strategy_;  // last: it refers to the members above
 };
 
 }  // namespace tw

@@ -403,11 +403,7 @@ void TetWall::remove_fragment(const std::vector<int>& members, double time) {
     }
     double held = debris_[t];
     debris_[t] = 0.0;
-    if (!pending_.empty())
-      for (int k = 0; k < 4; ++k) {
-        held += pending_[4 * t + k];
-        pending_[4 * t + k] = 0.0;
-      }
+    strategy_->take_pending_of(t, held);
     ev.volume_m3 += vol_[t];
     ev.debris_m3 += held;
     c += vol_[t] * centroid(t);

@@ -30,6 +30,7 @@
 #include <cmath>
 #include <limits>
 
+#include "collapse_strategy.h"
 #include "tet_wall.h"
 #include "validity_checks.h"
 
@@ -87,16 +88,69 @@ double det3(const Vec3& a, const Vec3& b, const Vec3& c) { return a.dot(b.cross(
 
 }  // namespace
 
-uint32_t TetWall::next_epoch() {
-  if (++epoch_ == 0) {
-    std::fill(visit_epoch_.begin(), visit_epoch_.end(), 0);
-    std::fill(node_epoch_.begin(), node_epoch_.end(), 0);
-    epoch_ = 1;
-  }
-  return epoch_;
+CollapseStrategy::CollapseStrategy(TetWall& wall) : w_(wall) {
+  pending_.assign(4 * static_cast<size_t>(wall.tet_count()), 0.0);
+  pending_listed_.assign(4 * static_cast<size_t>(wall.tet_count()), 0);
 }
 
-void TetWall::pay_debt() {
+bool CollapseStrategy::movable_face(int slot) const {
+  const Vec3i f = tet_face(w_.tets_[slot / 4], slot % 4);
+  return !(w_.pinned_[f[0]] && w_.pinned_[f[1]] && w_.pinned_[f[2]]);
+}
+
+void CollapseStrategy::add_pending(int slot, double q) {
+  pending_[slot] += q;
+  if (!pending_listed_[slot]) {
+    pending_listed_[slot] = 1;
+    pending_faces_.push_back(slot);
+  }
+}
+
+// A face none of whose nodes may move wears by whole-element removal instead.
+bool CollapseStrategy::deposit(int slot, double q, const Vec3& wear_dir) {
+  if (!movable_face(slot)) return false;
+  add_pending(slot, q);
+  w_.dir_[slot / 4] += wear_dir;
+  return true;
+}
+
+// Carried debris moves the face it uncovers (exposed after this update).
+bool CollapseStrategy::receive_carried(int nb, int from, double share, const Vec3& u) {
+  const int slot = 4 * nb + w_.face_towards(nb, from);
+  if (!movable_face(slot)) return false;
+  add_pending(slot, share);
+  w_.dir_[nb] += share * u;
+  return true;
+}
+
+void CollapseStrategy::add_pending_of(int t, double& held) const {
+  for (int k = 0; k < 4; ++k) held += pending_[4 * t + k];
+}
+
+void CollapseStrategy::take_pending_of(int t, double& held) {
+  for (int k = 0; k < 4; ++k) {
+    held += pending_[4 * t + k];
+    pending_[4 * t + k] = 0.0;
+  }
+}
+
+void CollapseStrategy::add_held(CompensatedSum& held) const {
+  for (int slot : pending_faces_) held.add(pending_[slot]);
+  held.add(-debt_);
+}
+
+void CollapseStrategy::add_stats(TetWallStats& s) const {
+  s.collapse_moves = moves_;
+  s.collapse_clamps = clamps_;
+  s.collapse_rejected_moves = rejected_;
+  s.degenerate_removed = degenerate_removed_;
+  s.collapse_debt_m3 = debt_;
+}
+
+void CollapseStrategy::save_state(StateWriter& w) const { state_fields(*this, w); }
+void CollapseStrategy::load_state(StateReader& r) { state_fields(*this, r); }
+
+void CollapseStrategy::pay_debt() {
   if (!(debt_ > 0.0)) return;
   double avail = 0.0;
   for (int slot : pending_faces_) avail += pending_[slot];
@@ -110,54 +164,54 @@ void TetWall::pay_debt() {
 
 // Keeps the pending list to live exposed faces with debris; debris on a face that is not exposed
 // (cannot happen after finalize, kept as a guard) goes to the owning tet's accumulator.
-void TetWall::tidy_pending() {
+void CollapseStrategy::tidy_pending() {
   size_t w = 0;
   for (size_t i = 0; i < pending_faces_.size(); ++i) {
     const int slot = pending_faces_[i];
     const int t = slot / 4;
-    if (pending_[slot] > 0.0 && alive_[t] && face_tri_[slot] >= 0) {
+    if (pending_[slot] > 0.0 && w_.alive_[t] && w_.face_tri_[slot] >= 0) {
       pending_faces_[w++] = slot;
       continue;
     }
-    if (pending_[slot] != 0.0 && alive_[t]) add_debris(t, pending_[slot], Vec3::Zero());
+    if (pending_[slot] != 0.0 && w_.alive_[t]) w_.add_debris(t, pending_[slot], Vec3::Zero());
     pending_[slot] = 0.0;
     pending_listed_[slot] = 0;
   }
   pending_faces_.resize(w);
 }
 
-void TetWall::pending_to_accumulators() {
+void CollapseStrategy::pending_to_accumulators() {
   for (int slot : pending_faces_) {
-    if (pending_[slot] > 0.0 && alive_[slot / 4]) add_debris(slot / 4, pending_[slot], Vec3::Zero());
+    if (pending_[slot] > 0.0 && w_.alive_[slot / 4]) w_.add_debris(slot / 4, pending_[slot], Vec3::Zero());
     pending_[slot] = 0.0;
     pending_listed_[slot] = 0;
   }
   pending_faces_.clear();
 }
 
-int TetWall::check_move(const std::vector<int>& moved, const std::vector<int>& affected, double s,
+int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vector<int>& affected, double s,
                         std::vector<int>& involved) {
-  auto pos = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? Vec3(nodes_[v] + s * disp_[v]) : nodes_[v]; };
+  auto pos = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? Vec3(w_.nodes_[v] + s * disp_[v]) : w_.nodes_[v]; };
   for (int t : affected) {
-    const Tet& e = tets_[t];
+    const Tet& e = w_.tets_[t];
     if (exact_tet_orientation(pos(e[0]), pos(e[1]), pos(e[2]), pos(e[3])) <= 0) return 1;
   }
   // Moved triangles first, then every exposed triangle near any of them in their moved position
   // (the surface's grid, queried with each moved triangle's bounding ball).
   std::vector<int> tris;
   for (int v : moved)
-    for (int id : mesh_.triangles_at(v)) tris.push_back(id);
+    for (int id : w_.mesh_.triangles_at(v)) tris.push_back(id);
   std::sort(tris.begin(), tris.end());
   tris.erase(std::unique(tris.begin(), tris.end()), tris.end());
   const int n_moved = static_cast<int>(tris.size());
   std::vector<int> around;
   for (int i = 0; i < n_moved; ++i) {
-    const Vec3i& f = mesh_.triangle(tris[i]);
+    const Vec3i& f = w_.mesh_.triangle(tris[i]);
     const Vec3 a = pos(f[0]), b = pos(f[1]), c = pos(f[2]);
     const Vec3 m = (a + b + c) / 3.0;
     const double r = std::sqrt(std::max({(a - m).squaredNorm(), (b - m).squaredNorm(), (c - m).squaredNorm()}));
-    mesh_.grid().query(m, r, [&](int id) {
-      if (mesh_.alive(id)) around.push_back(id);
+    w_.mesh_.grid().query(m, r, [&](int id) {
+      if (w_.mesh_.alive(id)) around.push_back(id);
     });
   }
   std::sort(around.begin(), around.end());
@@ -178,7 +232,7 @@ int TetWall::check_move(const std::vector<int>& moved, const std::vector<int>& a
     return id;
   };
   for (int id : tris) {
-    const Vec3i& f = mesh_.triangle(id);
+    const Vec3i& f = w_.mesh_.triangle(id);
     soup.push_back(Vec3i(local(f[0]), local(f[1]), local(f[2])));
   }
   std::vector<std::pair<int, int>> pairs;
@@ -186,23 +240,23 @@ int TetWall::check_move(const std::vector<int>& moved, const std::vector<int>& a
   for (const auto& [i, j] : pairs)
     for (int id : {tris[i], tris[j]})
       for (int q = 0; q < 3; ++q) {
-        const int v = mesh_.triangle(id)[q];
+        const int v = w_.mesh_.triangle(id)[q];
         if (node_mark_[v] >= 0) involved.push_back(v);
       }
   return 2;
 }
 
-void TetWall::collapse_update(double time) {
-  const double eps = params_.collapse_min_volume_fraction;
-  if (disp_.size() != nodes_.size()) {
-    disp_.assign(nodes_.size(), Vec3::Zero());
-    node_mark_.assign(nodes_.size(), -1);
-    blocked_.assign(nodes_.size(), 0);
+void CollapseStrategy::update(double time) {
+  const double eps = w_.params_.collapse_min_volume_fraction;
+  if (disp_.size() != w_.nodes_.size()) {
+    disp_.assign(w_.nodes_.size(), Vec3::Zero());
+    node_mark_.assign(w_.nodes_.size(), -1);
+    blocked_.assign(w_.nodes_.size(), 0);
   }
   std::vector<int> blocked_list;
   auto removals = [&](std::vector<int>& doomed) {
-    if (!overfull_.empty()) cascade(doomed);
-    if (!doomed.empty()) finalize(time, doomed);
+    if (!w_.overfull_.empty()) w_.cascade(doomed);
+    if (!doomed.empty()) w_.finalize(time, doomed);
   };
   // Whole-element removals first (faces that cannot move, debris carried onto dead faces).
   {
@@ -219,13 +273,13 @@ void TetWall::collapse_update(double time) {
     bool diverted = false;
     for (int slot : pending_faces_) {
       const int t = slot / 4;
-      const Vec3i f = tet_face(tets_[t], slot % 4);
+      const Vec3i f = tet_face(w_.tets_[t], slot % 4);
       bool movable = false;
-      for (int i = 0; i < 3; ++i) movable = movable || !(pinned_[f[i]] || blocked_[f[i]]);
-      const Vec3 a = triangle_area_vector(nodes_[f[0]], nodes_[f[1]], nodes_[f[2]]);
+      for (int i = 0; i < 3; ++i) movable = movable || !(w_.pinned_[f[i]] || blocked_[f[i]]);
+      const Vec3 a = triangle_area_vector(w_.nodes_[f[0]], w_.nodes_[f[1]], w_.nodes_[f[2]]);
       const double area = a.norm();
       if (!movable || !(area > 0.0)) {
-        add_debris(t, pending_[slot], Vec3::Zero());
+        w_.add_debris(t, pending_[slot], Vec3::Zero());
         pending_[slot] = 0.0;
         diverted = true;
         continue;
@@ -233,7 +287,7 @@ void TetWall::collapse_update(double time) {
       const Vec3 ask = -(pending_[slot] / 3.0) * (a / area);
       for (int i = 0; i < 3; ++i) {
         const int v = f[i];
-        if (pinned_[v] || blocked_[v]) continue;
+        if (w_.pinned_[v] || blocked_[v]) continue;
         if (node_mark_[v] < 0) {
           node_mark_[v] = static_cast<int>(moved.size());
           moved.push_back(v);
@@ -260,17 +314,17 @@ void TetWall::collapse_update(double time) {
     if (moved.empty() || !(Q > 0.0)) break;
     for (int v : moved) {
       double share = 0.0;
-      for (int id : mesh_.triangles_at(v)) share += mesh_.area(id) / 3.0;
+      for (int id : w_.mesh_.triangles_at(v)) share += w_.mesh_.area(id) / 3.0;
       disp_[v] = share > 0.0 ? Vec3(disp_[v] / share) : Vec3::Zero();
     }
 
     // 2. Cubic volume change of every live tet around a moved node.
-    const uint32_t ep = next_epoch();
+    const uint32_t ep = w_.next_epoch();
     std::vector<int> affected;
     for (int v : moved)
-      for (const int* p = node_tets_.begin(v); p != node_tets_.end(v); ++p)
-        if (alive_[*p] && visit_epoch_[*p] != ep) {
-          visit_epoch_[*p] = ep;
+      for (const int* p = w_.node_tets_.begin(v); p != w_.node_tets_.end(v); ++p)
+        if (w_.alive_[*p] && w_.visit_epoch_[*p] != ep) {
+          w_.visit_epoch_[*p] = ep;
           affected.push_back(*p);
         }
     std::sort(affected.begin(), affected.end());
@@ -278,11 +332,11 @@ void TetWall::collapse_update(double time) {
     double total[4] = {Q, 0.0, 0.0, 0.0};  // Q + dL(s)
     auto d = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? disp_[v] : Vec3::Zero(); };
     for (size_t i = 0; i < affected.size(); ++i) {
-      const Tet& e = tets_[affected[i]];
-      const Vec3 e1 = nodes_[e[1]] - nodes_[e[0]], e2 = nodes_[e[2]] - nodes_[e[0]], e3 = nodes_[e[3]] - nodes_[e[0]];
+      const Tet& e = w_.tets_[affected[i]];
+      const Vec3 e1 = w_.nodes_[e[1]] - w_.nodes_[e[0]], e2 = w_.nodes_[e[2]] - w_.nodes_[e[0]], e3 = w_.nodes_[e[3]] - w_.nodes_[e[0]];
       const Vec3 d1 = d(e[1]) - d(e[0]), d2 = d(e[2]) - d(e[0]), d3 = d(e[3]) - d(e[0]);
       auto& c = coef[i];
-      c[0] = vol_[affected[i]];
+      c[0] = w_.vol_[affected[i]];
       c[1] = (det3(d1, e2, e3) + det3(e1, d2, e3) + det3(e1, e2, d3)) / 6.0;
       c[2] = (det3(d1, d2, e3) + det3(d1, e2, d3) + det3(e1, d2, d3)) / 6.0;
       c[3] = det3(d1, d2, d3) / 6.0;
@@ -293,25 +347,25 @@ void TetWall::collapse_update(double time) {
     // 3. Clamp at the first tet reaching the degeneracy limit.
     bool clamped = false;
     for (size_t i = 0; i < affected.size(); ++i) {
-      double c[4] = {coef[i][0] - eps * vol0_[affected[i]], coef[i][1], coef[i][2], coef[i][3]};
+      double c[4] = {coef[i][0] - eps * w_.vol0_[affected[i]], coef[i][1], coef[i][2], coef[i][3]};
       const double r = first_root(c, s);
       if (r < s) {
         s = r;
         clamped = true;
       }
     }
-    if (clamped) ++collapse_clamps_;
+    if (clamped) ++clamps_;
     // 4. Validity.
     std::vector<int> involved;
     int bad = s > 0.0 ? check_move(moved, affected, s, involved) : 0;
     for (int h = 0; bad == 1 && h < kMaxHalvings; ++h) {
-      ++collapse_rejected_;
+      ++rejected_;
       s *= 0.5;
       clamped = false;
       bad = check_move(moved, affected, s, involved);
     }
     if (bad != 0) {
-      ++collapse_rejected_;
+      ++rejected_;
       clear_marks();
       if (bad == 1) {  // no positive move at all: let the faces wear by removal this time
         pending_to_accumulators();
@@ -330,22 +384,22 @@ void TetWall::collapse_update(double time) {
     std::vector<Vec3> positions(moved.size());
     for (size_t i = 0; i < moved.size(); ++i) {
       const int v = moved[i];
-      nodes_[v] += s * disp_[v];
-      positions[i] = nodes_[v];
+      w_.nodes_[v] += s * disp_[v];
+      positions[i] = w_.nodes_[v];
     }
-    mesh_.move_vertices(moved, positions);
+    w_.mesh_.move_vertices(moved, positions);
     clear_marks();
     CompensatedSum realized;
     for (int t : affected) {
-      const Tet& e = tets_[t];
-      const double v = tet_signed_volume(nodes_[e[0]], nodes_[e[1]], nodes_[e[2]], nodes_[e[3]]);
-      realized.add(vol_[t]);
+      const Tet& e = w_.tets_[t];
+      const double v = tet_signed_volume(w_.nodes_[e[0]], w_.nodes_[e[1]], w_.nodes_[e[2]], w_.nodes_[e[3]]);
+      realized.add(w_.vol_[t]);
       realized.add(-v);
-      vol_[t] = v;
+      w_.vol_[t] = v;
     }
     const double got = realized.value();
-    removed_.add(got);
-    ++collapse_moves_;
+    w_.removed_.add(got);
+    ++moves_;
     const double keep = got >= Q ? 0.0 : (Q - got) / Q;
     for (int slot : pending_faces_) pending_[slot] *= keep;
     if (got > Q) debt_ += got - Q;  // rounding (or the scale cap) overshoot: repaid like a debt
@@ -353,23 +407,20 @@ void TetWall::collapse_update(double time) {
     // Degenerate tets leave, paying their remaining volume from the debris they carry.
     std::vector<int> doomed;
     for (int t : affected) {
-      if (!(vol_[t] <= eps * vol0_[t] * (1.0 + 1e-9))) continue;
-      doomed_[t] = 1;
+      if (!(w_.vol_[t] <= eps * w_.vol0_[t] * (1.0 + 1e-9))) continue;
+      w_.doomed_[t] = 1;
       doomed.push_back(t);
       ++degenerate_removed_;
-      ++removed_elements_;
-      const double remaining = vol_[t];
-      removed_.add(remaining);
-      double own = debris_[t];
-      debris_[t] = 0.0;
-      for (int k = 0; k < 4; ++k) {
-        own += pending_[4 * t + k];
-        pending_[4 * t + k] = 0.0;
-      }
+      ++w_.removed_elements_;
+      const double remaining = w_.vol_[t];
+      w_.removed_.add(remaining);
+      double own = w_.debris_[t];
+      w_.debris_[t] = 0.0;
+      take_pending_of(t, own);
       const double pay = std::min(remaining, own);
       debt_ += remaining - pay;
-      carry(t, own - pay, overfull_);
-      dir_[t] = Vec3::Zero();
+      w_.carry(t, own - pay, w_.overfull_);
+      w_.dir_[t] = Vec3::Zero();
     }
     removals(doomed);
     if (!clamped && doomed.empty() && s >= s_star) break;  // the debris is matched

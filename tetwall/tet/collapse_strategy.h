@@ -1,0 +1,57 @@
+#pragma once
+// Collapse mode: debris on an exposed face waits on that face ("pending") until the update turns
+// it into inward motion of the face's nodes, so that the volume the solid loses equals the debris;
+// tets that degenerate are removed (collapse_strategy.cpp says how).
+#include <cstdint>
+#include <vector>
+
+#include "wear_strategy.h"
+
+namespace tw {
+
+class CollapseStrategy final : public WearStrategy {
+ public:
+  explicit CollapseStrategy(TetWall& wall);
+  bool deposit(int slot, double q, const Vec3& wear_dir) override;
+  bool receive_carried(int nb, int from, double share, const Vec3& u) override;
+  bool idle() const override { return false; }
+  void update(double time) override;
+  void add_pending_of(int t, double& held) const override;
+  void take_pending_of(int t, double& held) override;
+  void add_held(CompensatedSum& held) const override;
+  void add_stats(TetWallStats& s) const override;
+  void save_state(StateWriter& w) const override;
+  void load_state(StateReader& r) override;
+
+  // Checkpointed fields, listed once for writing and reading.
+  template <class Self, class V>
+  static void state_fields(Self& s, V& v) {
+    v(s.pending_, s.pending_faces_, s.pending_listed_, s.debt_, s.moves_, s.clamps_, s.rejected_,
+      s.degenerate_removed_);
+  }
+
+ private:
+  bool movable_face(int slot) const;   // some node of the face may move
+  void add_pending(int slot, double q);
+  void pay_debt();
+  void tidy_pending();
+  void pending_to_accumulators();
+  // 0: valid; 1: a changed tet would not be positive; 2: the moved surface would intersect the
+  // surface (involved gets the moved nodes of the intersecting triangles).
+  int check_move(const std::vector<int>& moved, const std::vector<int>& affected, double s,
+                 std::vector<int>& involved);
+
+  TetWall& w_;
+  std::vector<double> pending_;           // per face slot, debris not yet moved
+  std::vector<int> pending_faces_;
+  std::vector<uint8_t> pending_listed_;
+  double debt_ = 0.0;
+  int64_t moves_ = 0, clamps_ = 0, rejected_ = 0, degenerate_removed_ = 0;
+
+  // per-update scratch (not state)
+  std::vector<Vec3> disp_;                // per node displacement of this move
+  std::vector<int> node_mark_;            // per node local index, -1 when unused
+  std::vector<uint8_t> blocked_;          // nodes held still for the rest of an update
+};
+
+}  // namespace tw
