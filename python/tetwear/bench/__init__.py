@@ -7,4 +7,5 @@ BENCH_MODULES = [
     "tetwear.bench.wear",
     "tetwear.bench.screen",
     "tetwear.bench.costs",
+    "tetwear.bench.peer",
 ]
