@@ -276,10 +276,11 @@ def test_bench_configurations_are_valid_scenes():
     from tetwear.bench import screen as bs
     labels = [cfg["label"] for cfg in bs.configurations(["surface", "tet"])]
     assert labels == ["surface_wear_off", "surface_wear_on", "tet_wear_off", "tet_wear_on",
-                      "surface90_wear_on", "surface360_wear_on"]
+                      "surface90_wear_on", "surface360_wear_on", "surface_exact_wear_on"]
     for cfg in bs.configurations(["surface"]):
         scene = sc.load_scene(cfg["model"], bs.overrides(cfg))
         assert scene.walls[0]["segments"][0] == cfg["segments_along"] and (scene.wear is not None) == cfg["wear"]
+        assert all(w["solver"] == cfg.get("solver", "thesis") for w in scene.walls[:5])
 
 
 def test_bench_update_intervals_are_the_surface_walls():

@@ -13,7 +13,10 @@ does not, so the ratios are taken from the CPU times. Wear on uses the scene's o
 meshes/screen/loaded_screen.npz (t = 4.0 s: about 1,320 particles, 430 on the bars), or --snapshot
 FILE, or one made here with --load-time T (the surface scene run with wear off to T; --save-snapshot
 writes it). --update-intervals N,M adds the surface wall with wear on and its geometry updated
-every N, M steps instead of every step (the thesis's): the speed side of that trade."""
+every N, M steps instead of every step (the thesis's): the speed side of that trade. The surface wall
+with wear on is also timed with its `exact` solver (surface_exact_wear_on: the cubic in the scale
+factor solved in a bracket instead of the thesis's iteration); ratio_surface_exact_wear_on_over_off_cpu
+divides it by the surface wall with wear off (the solver only acts when the wall wears)."""
 from __future__ import annotations
 
 import time
@@ -64,6 +67,8 @@ def configurations(models, update_intervals=(1,)) -> list[dict]:
             if n != 1:
                 out.append({"label": f"surface_every{n}_wear_on", "model": "surface", "wear": True,
                             "segments_along": 180, "update_interval": n})
+        out.append({"label": "surface_exact_wear_on", "model": "surface", "wear": True, "segments_along": 180,
+                    "update_interval": 1, "solver": "exact"})
     return out
 
 
@@ -74,6 +79,8 @@ def overrides(cfg: dict) -> dict:
             o[f"walls[{i}].segments"] = [cfg["segments_along"], 5, 3]
         if cfg["update_interval"] != 1:
             o[f"walls[{i}].update_interval_steps"] = cfg["update_interval"]
+        if cfg.get("solver"):
+            o[f"walls[{i}].solver"] = cfg["solver"]
     return o
 
 
@@ -184,6 +191,10 @@ def run(args) -> int:
             ratio = on["cpu_ms_per_step"] / off["cpu_ms_per_step"]
             figures[f"ratio_{m}_wear_on_over_off_cpu"] = ratio
             rows.append((f"{m} wear on / off", ratio, "x (CPU)"))
+    if "surface_exact_wear_on" in by and "surface_wear_off" in by:
+        ratio = by["surface_exact_wear_on"]["cpu_ms_per_step"] / by["surface_wear_off"]["cpu_ms_per_step"]
+        figures["ratio_surface_exact_wear_on_over_off_cpu"] = ratio
+        rows.append(("surface exact solver on / off", ratio, "x (CPU)"))
     for n in intervals:
         if n != 1 and f"surface_every{n}_wear_on" in by and "surface_wear_off" in by:
             ratio = by[f"surface_every{n}_wear_on"]["cpu_ms_per_step"] / by["surface_wear_off"]["cpu_ms_per_step"]
