@@ -20,7 +20,7 @@ struct SineLaw final : TranslationLaw {
   double rate(double t) const override { return amplitude * omega * std::cos(omega * t); }
 };
 
-// The jerking screen drive of the thesis scene (DESIGN section 7): with theta = 2 pi f t and
+// The jerking screen drive of the thesis scene (docs/validation.md, reference scenes): with theta = 2 pi f t and
 // m = theta mod (pi + s), the offset rises as A (1 - cos m) for m < pi, then returns linearly to
 // zero over the phase s: A (2 - 2 (m - pi) / s).
 struct ScreenJerkLaw final : TranslationLaw {

@@ -30,7 +30,7 @@ struct Pose {
 // wall's placement rotation lives here rather than in its vertices, so that its mesh is indexed in
 // the frame it was authored in: a face that is flat and axis-aligned there (a tilted screen bar's
 // top face) keeps tight boxes and flat cells in the contact grid instead of the loose boxes of a
-// rotated triangle (DESIGN: the cost of a contact query follows the triangles it must look at).
+// rotated triangle (the cost of a contact query follows the triangles it must look at).
 struct BodyFrame {
   Mat3 rotation = Mat3::Identity();
   Vec3 centre = Vec3::Zero();
@@ -48,7 +48,7 @@ struct TranslationLaw {
 };
 
 // Builds a translation law by name: "none", "linear" {speed}, "sine" {amplitude, frequency},
-// "screen_jerk" {amplitude, frequency, return_fraction s} (thesis section 6, DESIGN section 7).
+// "screen_jerk" {amplitude, frequency, return_fraction s} (thesis section 6; docs/validation.md).
 // Throws std::invalid_argument naming the parameter that is wrong.
 std::shared_ptr<TranslationLaw> make_translation_law(const std::string& name, double amplitude_m,
                                                      double frequency_hz, double speed_m_s,

@@ -1,4 +1,4 @@
-// grizzly_bar.geo: one tapered grizzly bar of the thesis's vibrating screen (DESIGN.md sec. 7):
+// grizzly_bar.geo: one tapered grizzly bar of the thesis's vibrating screen (docs/validation.md):
 // 0.75 m long, 0.012 m high, 0.04 m wide at the back (feed end) tapering linearly to 0.02 m at
 // the front (discharge end); rectangular cross-section, vertical sides. Metres.
 //

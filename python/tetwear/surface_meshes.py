@@ -17,7 +17,7 @@ import numpy as np
 
 from tetwear import tet_kernels as tk
 
-# DESIGN.md sec. 7: the thesis screen's bar, in m.
+# The thesis screen's bar (docs/validation.md), in m.
 BAR_LENGTH_M = 0.75
 BAR_HEIGHT_M = 0.012
 BAR_WIDTH_BACK_M = 0.04

@@ -604,7 +604,7 @@ TEST(SurfaceWall, UpdatesEveryNSteps) {
   EXPECT_EQ(w.stats().debris_pending_m3, 0.0);
 }
 
-// Sliding sphere (DESIGN section 7) driven kinematically: a sphere pressed with constant normal
+// Sliding sphere (docs/validation.md) driven kinematically: a sphere pressed with constant normal
 // force W slides at constant speed v along a line on a flat plate; each step its contact deposits
 // the Archard debris of core/wear.h at the contact point. After time t the wall must have lost
 // V = a K W v t / H. `exact` matches each update to 1e-9, so the total to 1e-9; `thesis` is

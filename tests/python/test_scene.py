@@ -33,7 +33,7 @@ def test_minimal_scene_fills_defaults():
     assert s.walls[0]["motion"]["law"] == "none"
     assert s.walls[0]["point_m"] == (0.0, 0.0, 0.0)
     assert s.wear is None
-    # default dt = collision time / 50 (DESIGN section 4)
+    # default dt = collision time / 50 (the engine's default)
     assert s.dt_s() == pytest.approx(1e-4 / 50, rel=1e-15)
     assert s.end_step() == round(0.1 / (1e-4 / 50))
 

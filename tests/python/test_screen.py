@@ -1,6 +1,6 @@
-"""The vibrating-screen case (meshes/screen/, thesis chapter 6, DESIGN.md sec. 7): the two scene
+"""The vibrating-screen case (meshes/screen/, thesis chapter 6, docs/validation.md): the two scene
 files validate and describe the same screen, the bars and the chute stand where the thesis driver
-puts them, the vibration follows DESIGN's formula, short runs of both wall models work and draw
+puts them, the vibration follows the thesis's formula, short runs of both wall models work and draw
 their pictures, and the wear-coefficient study's normalisation holds in its linear regime."""
 import math
 from pathlib import Path
@@ -21,11 +21,11 @@ BAR_AXIS = np.array([C15, 0.0, -S15])      # back end -> tip, downhill
 
 
 def bar_y(i):
-    return (i + 0.5) * 0.08               # DESIGN: bar i centred at y = (i + 0.5) 80 mm
+    return (i + 0.5) * 0.08               # the thesis: bar i centred at y = (i + 0.5) 80 mm
 
 
 def design_offset(t, a=0.01, f=3.0, s=0.2 * math.pi):
-    """DESIGN sec. 7: m = 2 pi f t mod (pi + s); A (1 - cos m) for m < pi, else A (2 - 2 (m - pi) / s)."""
+    """Thesis drive (docs/validation.md): m = 2 pi f t mod (pi + s); A (1 - cos m) for m < pi, else A (2 - 2 (m - pi) / s)."""
     m = math.fmod(2 * math.pi * f * t, math.pi + s)
     return a * (1 - math.cos(m)) if m < math.pi else a * (2 - 2 * (m - math.pi) / s)
 
@@ -51,7 +51,7 @@ def test_both_scene_files_validate_and_differ_only_in_the_bars():
     shared = ("name", "motion", "placement", "output")
     for wa, wb in zip(a.walls, b.walls):
         assert {k: wa[k] for k in shared} == {k: wb[k] for k in shared}
-    # DESIGN sec. 7 facts the scene must carry.
+    # The thesis scene's facts (docs/validation.md) the scene must carry.
     sim, ct = a.simulation, a.contact
     assert sim["dt_s"] == 1e-5 and tuple(sim["gravity_m_s2"]) == (0.0, 0.0, -9.81)
     assert ct["collision_time_s"] == pytest.approx(20 * sim["dt_s"]) and ct["restitution"] == 0.1
@@ -98,7 +98,7 @@ def test_bars_stand_tilted_at_their_rest_positions(surface_model):
 def test_chute_faces_are_where_the_thesis_driver_puts_them(surface_model):
     chute = surface_model.walls[5]
     p = np.array([0.074 * S15, 0.0, 0.5 + 0.074 * C15])   # rest + (0.05 + 2 x 0.012) along the bar normal
-    np.testing.assert_allclose(p, [0.01915, 0.0, 0.57148], atol=5e-6)   # DESIGN's rounded numbers
+    np.testing.assert_allclose(p, [0.01915, 0.0, 0.57148], atol=5e-6)   # the thesis driver's numbers, rounded
     r, overlap = 0.025, 1e-4
     # top face: a sphere 0.3 m up the chute (chute frame x' = -0.3) pressed onto it
     on_top = p - 0.3 * BAR_AXIS + [0, 0.1, 0] + (r - overlap) * BAR_NORMAL
