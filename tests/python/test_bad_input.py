@@ -75,34 +75,15 @@ def test_long_meshing_shows_that_it_is_going():
     assert quiet.getvalue() == ""          # a mesh made in seconds says nothing
 
 
-GOOD = """
-[simulation]
-end_time_s = 0.002
-dt_s = 1e-4
-
-[contact]
-collision_time_s = 5e-3
-
-[[particles]]
-type = "lattice"
-box_m = [[0.0, 0.0, 0.0], [0.04, 0.04, 0.04]]
-radius_m = 0.005
-density_kg_m3 = 1000.0
-
-[[walls]]
-type = "plane"
-normal = [0.0, 0.0, 1.0]
-
-[output]
-interval_s = 1e-12
-"""
+# The command-line tests' small valid scene (40 mm lattice on a plane, tc = 1e-3 s: dt = 2e-5 s).
+from test_cli import GOOD  # noqa: E402
 
 
 def test_an_output_interval_below_the_time_step_warns_once_with_the_interval_used(tmp_path):
-    (tmp_path / "s.toml").write_text(GOOD)
+    (tmp_path / "s.toml").write_text(GOOD.replace("interval_s = 0.001", "interval_s = 1e-12"))
     r = tetwear("run", tmp_path / "s.toml", "--out", tmp_path / "out", "--quiet")
     assert r.returncode == 0, r.stderr
-    want = "output.interval_s = 1e-12 s is shorter than the time step 0.0001 s: outputs every step (every 0.0001 s)"
+    want = "output.interval_s = 1e-12 s is shorter than the time step 2e-05 s: outputs every step (every 2e-05 s)"
     assert r.stderr.count(want) == 1, r.stderr
     assert (tmp_path / "out" / "run.log").read_text().count(want) == 1
     c = tetwear("check", tmp_path / "s.toml")
@@ -111,7 +92,7 @@ def test_an_output_interval_below_the_time_step_warns_once_with_the_interval_use
 
 def test_a_misspelt_attribute_of_a_built_scene_names_what_there_is(tmp_path):
     from tetwear.scene import Scene
-    (tmp_path / "s.toml").write_text(GOOD.replace("interval_s = 1e-12", "interval_s = 1e-3"))
+    (tmp_path / "s.toml").write_text(GOOD)
     model = Scene.from_toml(tmp_path / "s.toml").build()
     assert model.sim.time == 0.0 and model.step_count == 0      # forwarded to the engine
     with pytest.raises(AttributeError, match="has no attribute 'simulation': it has scene, sim"):
