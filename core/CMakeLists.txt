@@ -3,6 +3,7 @@ add_library(tetwear_core STATIC
   particles.cpp
   contact_params.cpp
   contact_laws.cpp
+  contact_limits.cpp
   motion.cpp
   wear.cpp
   half_space_wall.cpp

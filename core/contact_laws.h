@@ -67,6 +67,10 @@ struct ContactConstants {
   double damping_factor = 0;               // Hertz-Mindlin: -2 sqrt(5/6) beta
 };
 ContactConstants contact_constants(const ContactParams& p);
+// Hertz effective modulus of two like spheres: 1/E* = 2 (1 - nu^2) / E (Johnson 1985, Contact Mechanics, section 4.2).
+double hertz_effective_modulus(const ContactParams& p);
+// Mindlin effective shear modulus of two like spheres: 1/G* = 2 (2 - nu) / G, G = E / (2 (1 + nu)) (Mindlin 1949).
+double mindlin_effective_shear_modulus(const ContactParams& p);
 
 // Evaluates normal, sliding, rolling and torsion forces for one contact and updates its springs.
 // (Defined inline in contact_laws_impl.h.)

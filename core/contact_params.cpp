@@ -4,7 +4,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "contact_laws.h"
+#include "contact_limits.h"
 
 namespace tw {
 
@@ -39,17 +39,7 @@ void ContactParams::validate() const {
 }
 
 double ContactParams::collision_time(double m_eff, double r_eff) const {
-  if (normal_model == NormalModel::LinearSpringDashpot) {
-    if (linear_scaling == LinearScaling::PerContact) return collision_time_s;
-    double k, c;
-    linear_coefficients(collision_time_s, restitution, 0.5 * reference_mass_kg, k, c);
-    // Damped oscillator half period: tc = pi / sqrt(k/m - (c/2m)^2) (Luding 2008, eq. 6).
-    const double w2 = k / m_eff - (c / (2 * m_eff)) * (c / (2 * m_eff));
-    return w2 > 0 ? M_PI / std::sqrt(w2) : collision_time_s;
-  }
-  // Hertz: tc = 2.87 (m*^2 / (R* E*^2 v))^(1/5) (Johnson 1985, Contact Mechanics, eq. 11.24).
-  const double e_star = youngs_modulus_pa / (2.0 * (1.0 - poisson_ratio * poisson_ratio));
-  return 2.87 * std::pow(m_eff * m_eff / (r_eff * e_star * e_star * hertz_reference_speed_m_s), 0.2);
+  return collision_time_at(*this, m_eff, r_eff, hertz_reference_speed_m_s);
 }
 
 }  // namespace tw

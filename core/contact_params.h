@@ -47,8 +47,12 @@ struct ContactParams {
   // Throws std::invalid_argument naming the field and its allowed range.
   void validate() const;
   // Collision time of a contact of reduced mass m_eff and reduced radius r_eff (Hertz: at the
-  // reference speed). Used for the default time step and the unsafe-step warning.
+  // reference speed), the time the default step is a fraction of (contact_limits.h).
   double collision_time(double m_eff, double r_eff) const;
 };
+
+// The default time step: this fraction of the collision time of the scene's stiffest pair contact.
+// Velocity Verlet resolves a collision in 50 steps to well within 5% of its restitution.
+inline constexpr double kDefaultDtFraction = 1.0 / 50.0;
 
 }  // namespace tw

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <sstream>
 #include <stdexcept>
 
 namespace tw {
@@ -23,7 +22,7 @@ inline void half_kick(Vec3& v, Vec3& w, const Vec3& f, const Vec3& t, double mas
 Simulation::Simulation(SimulationParams params) : params_(std::move(params)) {
   params_.contact.validate();
   if (params_.dt_s < 0 || !std::isfinite(params_.dt_s))
-    throw std::invalid_argument("simulation.dt_s: expected >= 0 (0 = collision time / 50)");
+    throw std::invalid_argument("simulation.dt_s: expected >= 0 (0 = the default fraction of the collision time)");
   if (params_.threads < 1) throw std::invalid_argument("simulation.threads: expected >= 1");
   dt_ = params_.dt_s;
   const ContactParams& cp = params_.contact;
@@ -31,7 +30,7 @@ Simulation::Simulation(SimulationParams params) : params_(std::move(params)) {
   neighbors_.set_springs(cp.has_tangential(), cp.has_rolling(), cp.has_torsion());
   if (dt_ == 0.0 && params_.contact.normal_model == NormalModel::LinearSpringDashpot &&
       params_.contact.linear_scaling == LinearScaling::PerContact)
-    dt_ = params_.contact.collision_time_s / 50.0;  // DESIGN section 4: default tc / 50
+    dt_ = kDefaultDtFraction * params_.contact.collision_time_s;
 }
 
 size_t Simulation::add_particle(const Vec3& x, double radius, double density, const Vec3& v) {
@@ -81,27 +80,12 @@ double Simulation::smallest_collision_time() const {
   return tc;
 }
 
-std::string Simulation::time_step_warning() const {
-  const double tc = smallest_collision_time();
-  if (!std::isfinite(tc) || dt_ <= 0) return "";
-  // Velocity Verlet on a spring is stable for omega dt < 2 (dt < tc * 2 / pi); accuracy of the
-  // restitution needs dt well below tc: tc/10 is the usual upper limit (tc/50 the default).
-  if (dt_ > tc / 10.0) {
-    std::ostringstream s;
-    s << "time step " << dt_ << " s is " << tc / dt_ << " steps per collision time (" << tc
-      << " s): below 10 steps per collision contacts are inaccurate, and an undamped contact is "
-         "unstable above 2 tc/pi (damping lowers that limit); use dt <= tc/10 (default tc/50)";
-    return s.str();
-  }
-  return "";
-}
-
 void Simulation::ensure_time_step() {
   if (dt_ > 0) return;
   const double tc = smallest_collision_time();
   if (!std::isfinite(tc))
     throw std::invalid_argument("simulation.dt_s: cannot default the time step without particles; set dt_s");
-  dt_ = tc / 50.0;
+  dt_ = kDefaultDtFraction * tc;
 }
 
 void Simulation::ensure_skin() {

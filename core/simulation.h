@@ -18,7 +18,7 @@
 namespace tw {
 
 struct SimulationParams {
-  double dt_s = 0.0;                  // 0: default = collision time / 50
+  double dt_s = 0.0;                  // 0: default = kDefaultDtFraction x collision time
   Vec3 gravity = Vec3(0, 0, -9.81);   // m/s^2
   ContactParams contact;
   double skin_m = 0.0;                // neighbour-list skin; 0: 0.2 * smallest expected radius
@@ -66,9 +66,8 @@ class Simulation {
   int64_t step_count() const { return step_; }
   double dt() const { return dt_; }
   const SimulationParams& params() const { return params_; }
-  // Collision time of a pair of the given radius and density (for choosing dt, warnings).
+  // Collision time of a pair of the given radius and density (for choosing dt).
   double collision_time_for(double radius, double density) const;
-  std::string time_step_warning() const;   // empty when the step is safe
   void set_threads(int n);
 
   // --- results ---------------------------------------------------------------------------------

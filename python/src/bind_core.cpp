@@ -1,13 +1,17 @@
 // Bindings of the DEM engine: parameters, walls base class, half-space walls, motion, wear law,
 // boundaries and the Simulation with zero-copy numpy views of the particle arrays.
 #include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/shared_ptr.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
+#include <stdexcept>
+
 #include "bind_util.h"
+#include "core/contact_limits.h"
 #include "core/half_space_wall.h"
 #include "core/simulation.h"
 
@@ -17,6 +21,73 @@ using namespace tw;
 using twpy::Arr3;
 using twpy::arr;
 using twpy::vec;
+
+namespace {
+
+using Column = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+
+// Contact constants, collision times and time-step limits (core/contact_limits.h): numbers only;
+// tetwear.stability turns them into messages.
+void bind_contact_limits(nb::module_& m) {
+  m.attr("DEFAULT_DT_FRACTION") = kDefaultDtFraction;
+  m.attr("ENERGY_TOLERANCE") = kEnergyTolerance;
+  m.attr("ONSET_PHASES") = kOnsetPhases;
+
+  nb::class_<ContactConstants>(m, "ContactConstants", "per-scene constants of the contact laws")
+      .def_ro("k_per_mass", &ContactConstants::k_per_mass)
+      .def_ro("c_per_mass", &ContactConstants::c_per_mass)
+      .def_ro("k_ref", &ContactConstants::k_ref)
+      .def_ro("c_ref", &ContactConstants::c_ref)
+      .def_ro("e_star", &ContactConstants::e_star)
+      .def_ro("g_star", &ContactConstants::g_star)
+      .def_ro("damping_factor", &ContactConstants::damping_factor);
+  m.def("contact_constants", &contact_constants, "params"_a);
+  m.def("hertz_effective_modulus", &hertz_effective_modulus, "params"_a, "E* (Pa) of two like spheres");
+  m.def("mindlin_effective_shear_modulus", &mindlin_effective_shear_modulus, "params"_a,
+        "G* (Pa) of two like spheres");
+  m.def("linear_coefficients", [](double tc, double e, double m_eff) {
+    double k, c;
+    linear_coefficients(tc, e, m_eff, k, c);
+    return std::make_pair(k, c);
+  }, "collision_time_s"_a, "restitution"_a, "eff_mass_kg"_a, "(k N/m, c N s/m) of the linear law");
+
+  nb::class_<SphereContact>(m, "SphereContact", "a sphere on a wall (pair False) or on an equal sphere")
+      .def(nb::init<double, double, bool>(), "radius_m"_a, "density_kg_m3"_a, "pair"_a = false)
+      .def_ro("radius_m", &SphereContact::radius_m)
+      .def_ro("density_kg_m3", &SphereContact::density_kg_m3)
+      .def_ro("pair", &SphereContact::pair)
+      .def_prop_ro("mass_kg", &SphereContact::mass_kg)
+      .def_prop_ro("inertia_kg_m2", &SphereContact::inertia_kg_m2)
+      .def_prop_ro("eff_mass_kg", &SphereContact::eff_mass_kg)
+      .def_prop_ro("eff_radius_m", &SphereContact::eff_radius_m)
+      .def_prop_ro("crossing_overlap_m", &SphereContact::crossing_overlap_m);
+  nb::enum_<LimitingSpring>(m, "LimitingSpring")
+      .value("normal", LimitingSpring::Normal)
+      .value("tangential_rolling", LimitingSpring::TangentialRolling)
+      .value("torsion", LimitingSpring::Torsion);
+  nb::class_<StabilityLimit>(m, "StabilityLimit")
+      .def_ro("dt_s", &StabilityLimit::dt_s)
+      .def_ro("spring", &StabilityLimit::spring);
+
+  m.def("collision_time_at", &collision_time_at, "params"_a, "eff_mass_kg"_a, "eff_radius_m"_a, "speed_m_s"_a);
+  m.def("impact_overlap", &impact_overlap, "params"_a, "eff_mass_kg"_a, "eff_radius_m"_a, "speed_m_s"_a);
+  m.def("impact_overlaps", [](const ContactParams& p, Column m_eff, Column r_eff, Column v) {
+    if (m_eff.shape(0) != r_eff.shape(0) || m_eff.shape(0) != v.shape(0))
+      throw std::invalid_argument("impact_overlaps: the three arrays must have one length");
+    std::vector<double> out(m_eff.shape(0));
+    for (size_t i = 0; i < out.size(); ++i) out[i] = impact_overlap(p, m_eff(i), r_eff(i), v(i));
+    return twpy::copy1(out);
+  }, "params"_a, "eff_mass_kg"_a, "eff_radius_m"_a, "speed_m_s"_a, "impact_overlap elementwise");
+  m.def("stability_limit", &stability_limit, "params"_a, "contact"_a, "speed_m_s"_a);
+  m.def("is_stable", &is_stable, "params"_a, "contact"_a, "dt"_a, "speed_m_s"_a);
+  m.def("replay_restitution", [](const ContactParams& p, const SphereContact& c, double dt, double v, int phases) {
+    return twpy::copy1(replay_restitution(p, c, dt, v, phases));
+  }, "params"_a, "contact"_a, "dt"_a, "speed_m_s"_a, "phases"_a = kOnsetPhases);
+  m.def("energy_safe", &energy_safe, "params"_a, "contact"_a, "dt"_a, "speed_m_s"_a);
+  m.def("energy_safe_limit", &energy_safe_limit, "params"_a, "contact"_a, "speed_m_s"_a);
+}
+
+}  // namespace
 
 void bind_core(nb::module_& m) {
   nb::enum_<NormalModel>(m, "NormalModel")
@@ -47,6 +118,7 @@ void bind_core(nb::module_& m) {
       .def_rw("torsion_damping_ratio", &ContactParams::torsion_damping_ratio)
       .def("validate", &ContactParams::validate)
       .def("collision_time", &ContactParams::collision_time, "eff_mass"_a, "eff_radius"_a);
+  bind_contact_limits(m);
 
   nb::class_<SimulationParams>(m, "SimulationParams")
       .def(nb::init<>())
@@ -205,7 +277,6 @@ void bind_core(nb::module_& m) {
       .def_prop_ro("deleted_particles", &Simulation::deleted_particles)
       .def_prop_ro("neighbor_builds", &Simulation::neighbors_builds)
       .def("collision_time_for", &Simulation::collision_time_for, "radius"_a, "density"_a)
-      .def("time_step_warning", &Simulation::time_step_warning)
       .def("wall_force", [](const Simulation& s, int w) { return arr(s.wall_force(w)); }, "wall"_a)
       .def("stats", [](const Simulation& s) {
         const StepStats st = s.stats();

@@ -10,6 +10,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "bind_stats.h"
 #include "bind_util.h"
 #include "tetwall/surface/displacement_solvers.h"
 #include "tetwall/surface/surface_wall.h"
@@ -51,29 +52,23 @@ nb::dict report_dict(const SolveReport& r) {
                           {"triangles_visited", nb::cast(r.triangles_visited)}});
 }
 
-nb::dict stats_dict(const SurfaceWall& w) {
-  const SurfaceWallStats& s = w.stats();
-  // Column names for stats.csv: units in the names.
-  return twpy::make_dict({{"removed_volume_m3", nb::cast(w.removed_volume_m3())},
-                          {"debris_received_m3", nb::cast(s.debris_received_m3)},
-                          {"debris_pending_m3", nb::cast(s.debris_pending_m3)},
-                          {"swept_applied_m3", nb::cast(s.swept_applied_m3)},
-                          {"target_applied_m3", nb::cast(s.target_applied_m3)},
-                          {"volume_abs_error_m3", nb::cast(s.abs_error_m3)},
-                          {"volume_error_last", nb::cast(s.last_relative_error)},
-                          {"volume_error_max", nb::cast(s.max_relative_error)},
-                          {"updates", nb::cast(s.updates)},
-                          {"solver_failures", nb::cast(s.solver_failures)},
-                          {"solver_evaluations", nb::cast(s.evaluations)},
-                          {"solver_rescalings", nb::cast(s.rescalings)},
-                          {"triangles_visited_last", nb::cast(s.triangles_visited_last)},
-                          {"triangles_visited", nb::cast(s.triangles_visited)},
-                          {"vertices_moved_last", nb::cast(s.vertices_moved_last)}});
+// The wall's statistics under their C++ names (bind_stats.h).
+void bind_surface_wall_stats(nb::module_& m) {
+  using S = SurfaceWallStats;
+  twpy::bind_stats(m, "SurfaceWallStats", "statistics of a SurfaceWall (totals since t = 0)",
+      TWPY_STATS_FIELD(S, debris_received_m3), TWPY_STATS_FIELD(S, debris_pending_m3),
+      TWPY_STATS_FIELD(S, swept_applied_m3), TWPY_STATS_FIELD(S, target_applied_m3),
+      TWPY_STATS_FIELD(S, abs_error_m3), TWPY_STATS_FIELD(S, last_relative_error),
+      TWPY_STATS_FIELD(S, max_relative_error), TWPY_STATS_FIELD(S, updates),
+      TWPY_STATS_FIELD(S, solver_failures), TWPY_STATS_FIELD(S, evaluations), TWPY_STATS_FIELD(S, rescalings),
+      TWPY_STATS_FIELD(S, triangles_visited_last), TWPY_STATS_FIELD(S, triangles_visited),
+      TWPY_STATS_FIELD(S, vertices_moved_last));
 }
 
 }  // namespace
 
 void bind_surface_wall(nb::module_& m) {
+  bind_surface_wall_stats(m);
   nb::class_<SurfaceWall, Wall>(m, "SurfaceWall",
                                 "Triangle-surface wear wall (thesis chapter 5): vertices move so the swept "
                                 "volume equals the debris, every update_interval_steps steps.")
@@ -130,7 +125,9 @@ void bind_surface_wall(nb::module_& m) {
            "debris of one contact (normal from the wall towards the particle, body frame)")
       .def("end_step", &SurfaceWall::end_step, "t"_a, "step"_a)
       .def("update", &SurfaceWall::update, "t"_a = 0.0, "step"_a = 0, "move the vertices for the pending debris now")
-      .def("stats", &stats_dict, "scalar statistics (columns of stats.csv)")
+      .def("stats", &SurfaceWall::stats, "the wall's statistics (SurfaceWallStats; tetwear.output names its "
+           "stats.csv columns)")
+      .def_prop_ro("removed_volume_m3", &SurfaceWall::removed_volume_m3, "volume the surface has swept off (m^3)")
       .def("last_report", [](const SurfaceWall& w) { return report_dict(w.last_report()); })
       .def("failures",
            [](const SurfaceWall& w) {

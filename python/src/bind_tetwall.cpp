@@ -15,6 +15,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "bind_stats.h"
 #include "bind_util.h"
 #include "tetwall/tet/tet_wall.h"
 
@@ -46,40 +47,26 @@ nb::ndarray<nb::numpy, int64_t, nb::ndim<2>> copy_tets(const std::vector<Tet>& t
   return nb::ndarray<nb::numpy, int64_t, nb::ndim<2>>(data, 2, shape, owner);
 }
 
-nb::dict stats_dict(const TetWall& w) {
-  const TetWallStats s = w.stats();
-  const double residual = s.total_debris_m3 - (s.removed_volume_m3 + s.held_debris_m3 + s.lost_debris_m3 +
-                                               s.unwearable_debris_m3 + s.fragment_debris_m3);
-  // Flat scalars: these are the wall's stats.csv columns. "debris_received_m3" is the wall's own
-  // total (the engine's total_debris_m3 column sums all walls).
-  return twpy::make_dict({
-      {"debris_received_m3", nb::cast(s.total_debris_m3)},
-      {"removed_volume_m3", nb::cast(s.removed_volume_m3)},
-      {"held_debris_m3", nb::cast(s.held_debris_m3)},
-      {"lost_debris_m3", nb::cast(s.lost_debris_m3)},
-      {"unwearable_debris_m3", nb::cast(s.unwearable_debris_m3)},
-      {"fragment_volume_m3", nb::cast(s.fragment_volume_m3)},
-      {"fragment_debris_m3", nb::cast(s.fragment_debris_m3)},
-      {"balance_residual_m3", nb::cast(residual)},
-      {"initial_volume_m3", nb::cast(s.initial_volume_m3)},
-      {"live_volume_m3", nb::cast(s.live_volume_m3)},
-      {"live_elements", nb::cast(s.live_elements)},
-      {"removed_elements", nb::cast(s.removed_elements)},
-      {"fragment_elements", nb::cast(s.fragment_elements)},
-      {"fragments", nb::cast(static_cast<int64_t>(w.fragments().size()))},
-      {"holes", nb::cast(s.holes)},
-      {"hole_events", nb::cast(static_cast<int64_t>(w.hole_events().size()))},
-      {"components", nb::cast(s.components)},
-      {"euler_characteristic", nb::cast(s.euler_characteristic)},
-      {"geometry_updates", nb::cast(s.updates)},
-      {"stale_features", nb::cast(s.stale_features)},
-      {"carry_limit_hits", nb::cast(s.carry_limit_hits)},
-      {"collapse_moves", nb::cast(s.collapse_moves)},
-      {"collapse_clamps", nb::cast(s.collapse_clamps)},
-      {"collapse_rejected_moves", nb::cast(s.collapse_rejected_moves)},
-      {"degenerate_removed", nb::cast(s.degenerate_removed)},
-      {"collapse_debt_m3", nb::cast(s.collapse_debt_m3)},
-  });
+// The wall's statistics under their C++ names (bind_stats.h).
+void bind_tet_wall_stats(nb::module_& m) {
+  using S = TetWallStats;
+  twpy::bind_stats(m, "TetWallStats", "statistics of a TetWall (totals since t = 0)",
+      TWPY_STATS_FIELD(S, total_debris_m3), TWPY_STATS_FIELD(S, removed_volume_m3),
+      TWPY_STATS_FIELD(S, held_debris_m3), TWPY_STATS_FIELD(S, lost_debris_m3),
+      TWPY_STATS_FIELD(S, unwearable_debris_m3), TWPY_STATS_FIELD(S, fragment_volume_m3),
+      TWPY_STATS_FIELD(S, fragment_debris_m3), TWPY_STATS_FIELD(S, initial_volume_m3),
+      TWPY_STATS_FIELD(S, live_volume_m3), TWPY_STATS_FIELD(S, live_elements),
+      TWPY_STATS_FIELD(S, removed_elements), TWPY_STATS_FIELD(S, fragment_elements),
+      TWPY_STATS_FIELD(S, components), TWPY_STATS_FIELD(S, holes), TWPY_STATS_FIELD(S, euler_characteristic),
+      TWPY_STATS_FIELD(S, updates), TWPY_STATS_FIELD(S, stale_features), TWPY_STATS_FIELD(S, carry_limit_hits),
+      TWPY_STATS_FIELD(S, collapse_moves), TWPY_STATS_FIELD(S, collapse_clamps),
+      TWPY_STATS_FIELD(S, collapse_rejected_moves), TWPY_STATS_FIELD(S, degenerate_removed),
+      TWPY_STATS_FIELD(S, collapse_debt_m3), TWPY_STATS_FIELD(S, update_time_s))
+      // Debris received minus every place it went: zero up to rounding (the volume balance).
+      .def_prop_ro("balance_residual_m3", [](const S& s) {
+        return s.total_debris_m3 - (s.removed_volume_m3 + s.held_debris_m3 + s.lost_debris_m3 +
+                                    s.unwearable_debris_m3 + s.fragment_debris_m3);
+      });
 }
 
 nb::dict timing_dict(const TetWall& w) {
@@ -128,6 +115,7 @@ std::vector<std::string> event_lines(const TetWall& w) {
 }  // namespace
 
 void bind_tetwall(nb::module_& m) {
+  bind_tet_wall_stats(m);
   nb::class_<TetWall, Wall>(m, "TetWall",
                             "Tetrahedral volume wall: elements removed (or collapsed) as Archard debris "
                             "accumulates; exposed surface, fragments and through-holes kept up to date.")
@@ -164,7 +152,7 @@ void bind_tetwall(nb::module_& m) {
            "books debris on exposed triangle `feature` (as a contact with that normal would)")
       .def("end_step", &TetWall::end_step, "t"_a, "step"_a, "what the simulation calls after every step")
       .def("update", &TetWall::update, "t"_a, "applies the accumulated debris now")
-      .def("stats", &stats_dict, "the wall's statistics (flat: its stats.csv columns)")
+      .def("stats", &TetWall::stats, "the wall's statistics (TetWallStats; tetwear.output names its stats.csv columns)")
       .def("timing", &timing_dict, "measured cost: update_time_s (wall-clock seconds in geometry updates)")
       .def("fragments", [](const TetWall& w) {
         nb::list out;

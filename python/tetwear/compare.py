@@ -31,6 +31,7 @@ import numpy as np
 from . import knobs as kn
 from .errors import InputError, Raw, SceneError
 from .fsutil import atomic_write_text
+from .output import REMOVED_VOLUME
 from .scene import read_toml
 from .sweep import SCENE_FILE, run_meta
 
@@ -121,9 +122,9 @@ def _series(folder: Path, wall: int):
     """(time, removed volume of all wearable walls, run's Archard debris, all stats columns)."""
     from .tradeoff import read_stats, walls_total
     st = read_stats(folder)
-    v = walls_total(st, "removed_volume_m3")
+    v = walls_total(st, REMOVED_VOLUME)
     if v is None:
-        raise InputError(folder / "stats.csv", "removed_volume_m3", "a removed-volume column of the wearable walls",
+        raise InputError(folder / "stats.csv", REMOVED_VOLUME, "a removed-volume column of the wearable walls",
                          Raw("none"))
     return st["time_s"], v, st.get("total_debris_m3"), st
 

@@ -193,16 +193,63 @@ def global_stats(sim) -> dict:
     return ordered
 
 
+# The removed-volume column of every wearable wall (unprefixed or wall<i>_...): what compare,
+# tradeoff and the plots read.
+REMOVED_VOLUME = "removed_volume_m3"
+
+# stats.csv columns of each wall type's typed stats, in column order: (column, the engine's field or
+# a function of the wall and its stats). The column names are the ones users have; this is the only
+# place where a column's name differs from the engine's field name.
+_WALL_COLUMNS = {
+    "TetWallStats": [
+        ("debris_received_m3", "total_debris_m3"),   # the wall's own total; the global column sums all walls
+        (REMOVED_VOLUME, "removed_volume_m3"), ("held_debris_m3", "held_debris_m3"),
+        ("lost_debris_m3", "lost_debris_m3"), ("unwearable_debris_m3", "unwearable_debris_m3"),
+        ("fragment_volume_m3", "fragment_volume_m3"), ("fragment_debris_m3", "fragment_debris_m3"),
+        ("balance_residual_m3", "balance_residual_m3"), ("initial_volume_m3", "initial_volume_m3"),
+        ("live_volume_m3", "live_volume_m3"), ("live_elements", "live_elements"),
+        ("removed_elements", "removed_elements"), ("fragment_elements", "fragment_elements"),
+        ("fragments", lambda w, s: len(w.fragments())), ("holes", "holes"),
+        ("hole_events", lambda w, s: len(w.hole_events())), ("components", "components"),
+        ("euler_characteristic", "euler_characteristic"), ("geometry_updates", "updates"),
+        ("stale_features", "stale_features"), ("carry_limit_hits", "carry_limit_hits"),
+        ("collapse_moves", "collapse_moves"), ("collapse_clamps", "collapse_clamps"),
+        ("collapse_rejected_moves", "collapse_rejected_moves"), ("degenerate_removed", "degenerate_removed"),
+        ("collapse_debt_m3", "collapse_debt_m3")],
+    "SurfaceWallStats": [
+        (REMOVED_VOLUME, lambda w, s: w.removed_volume_m3), ("debris_received_m3", "debris_received_m3"),
+        ("debris_pending_m3", "debris_pending_m3"), ("swept_applied_m3", "swept_applied_m3"),
+        ("target_applied_m3", "target_applied_m3"), ("volume_abs_error_m3", "abs_error_m3"),
+        ("volume_error_last", "last_relative_error"), ("volume_error_max", "max_relative_error"),
+        ("updates", "updates"), ("solver_failures", "solver_failures"), ("solver_evaluations", "evaluations"),
+        ("solver_rescalings", "rescalings"), ("triangles_visited_last", "triangles_visited_last"),
+        ("triangles_visited", "triangles_visited"), ("vertices_moved_last", "vertices_moved_last")],
+}
+
+
+def wall_columns(wall) -> dict | None:
+    """A wall's stats.csv columns ({column: value}), or None when it reports no stats. Typed stats
+    (the engine's walls) go through _WALL_COLUMNS; a wall whose stats() is a mapping gives its own
+    columns."""
+    s = optional(wall, "stats")
+    if s is None:
+        return None
+    spec = _WALL_COLUMNS.get(type(s).__name__)
+    if spec is None:
+        return dict(s)
+    return {col: (getattr(s, src) if isinstance(src, str) else src(wall, s)) for col, src in spec}
+
+
 def stats_row(model) -> dict:
-    """One row of stats.csv: the engine's global statistics, then each wall's stats(). A wall's
-    columns are unprefixed when only one wall reports stats and its names do not clash with the
-    global ones; otherwise they are wall<i>_<name>."""
+    """One row of stats.csv: the engine's global statistics, then each wall's columns
+    (wall_columns). A wall's columns are unprefixed when only one wall reports stats and its names
+    do not clash with the global ones; otherwise they are wall<i>_<name>."""
     row = global_stats(model.sim)
     per_wall = []
     for i, w in enumerate(model.walls):
-        s = optional(w, "stats")
+        s = wall_columns(w)
         if s is not None:
-            per_wall.append((i, dict(s)))
+            per_wall.append((i, s))
     clash = any(k in row for _, s in per_wall for k in s)
     prefix = len(per_wall) > 1 or clash
     for i, s in per_wall:

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .fsutil import atomic_write_bytes
+from .output import REMOVED_VOLUME
 from .profiles import body_frame, read_section, section_files, wall_pose
 
 _AT_REST_M = 1e-9   # a translation this close to the initial one counts as the same cut
@@ -236,10 +237,10 @@ def worn_profile_picture(out_dir, scene, section: dict, name: str) -> Path | Non
 
 
 def removed_volume_columns(stats: dict) -> dict[str, np.ndarray]:
-    """{label: removed volume series} of every wall that reports removed_volume_m3."""
+    """{label: removed volume series} of every wall that reports a removed-volume column."""
     out = {}
     for col, values in stats.items():
-        m = re.fullmatch(r"(?:(wall\d+)_)?removed_volume_m3", col)
+        m = re.fullmatch(rf"(?:(wall\d+)_)?{REMOVED_VOLUME}", col)
         if m:
             out[m.group(1) or "wall"] = values
     return out

@@ -22,7 +22,7 @@ from .errors import InputError, Raw, StabilityError, TetwearError
 from .fsutil import atomic_write_text
 from .output import OutputWriter, optional, remove_outputs
 from .progress import Progress
-from .scene import Scene, SceneSimulation
+from .scene import Scene, SceneSimulation, check_threads
 from .stability import Monitor
 
 # 2: a meshed wall's vertices (and a surface wall's offsets) are held in its body frame, which keeps
@@ -34,10 +34,15 @@ STATE_VERSION = 2
 class Run:
     def __init__(self, scene, out_dir, *, resume: bool = False, quiet: bool = False,
                  threads: int | None = None, until: float | None = None, stream=None):
+        self._log = None   # first: __del__ closes it, also after a refused argument below
         self.scene = scene if isinstance(scene, Scene) else Scene.from_toml(scene)
         self.out = Path(out_dir)
         self.resume = resume
         self.quiet = quiet
+        if threads is not None:   # checked before anything is written: OpenMP would abort mid-run
+            check_threads(threads, "--threads", "value")
+        else:
+            check_threads(self.scene.simulation["threads"], self.scene.file, "simulation.threads")
         self.threads = threads if threads is not None else self.scene.simulation["threads"]
         if until is not None and not until > 0:
             raise InputError("--until", "value", "a time > 0 in s", until)
@@ -46,7 +51,6 @@ class Run:
         self.model: SceneSimulation | None = None
         self.outputs_written = 0
         self._events_logged: list[int] = []
-        self._log = None
 
     # --- public ----------------------------------------------------------------------------------
     def run(self) -> SceneSimulation:
@@ -88,10 +92,7 @@ class Run:
             writer.truncate(state["output_times"], state["csv_rows"])
             self._events_logged = list(state.get("events_logged", [0] * len(model.walls)))
             self._note(f"resume at step {state['step']} (t = {state['time']:.6g} s) towards t = {self.end_time:g} s")
-        warning = model.sim.time_step_warning()
-        if warning:
-            self._note(f"warning: {warning}", echo=True)
-        for text in getattr(model, "stability_warnings", []):
+        for text in model.stability_warnings:   # tetwear.stability decides them; `check --build` prints the same
             self._note(f"warning: {text}", echo=True)
         monitor = Monitor(model)   # stops the run (StabilityError) before a bad state is written
 

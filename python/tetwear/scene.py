@@ -13,6 +13,7 @@ import copy
 import hashlib
 import json
 import math
+import os
 import re
 import tomllib
 from pathlib import Path
@@ -25,7 +26,6 @@ from .errors import InputError, Raw, SceneError
 from .schema import Where
 from .walls.base import BuildContext
 
-_DEFAULT_DT_FRACTION = 1.0 / 50.0   # engine default: collision time / 50 (DESIGN section 4)
 
 
 def _core():
@@ -126,14 +126,14 @@ class Scene:
         cp = self.contact
         if cp["model"] == "linear" and cp["linear_scaling"] == "per_contact":
             return cp["collision_time_s"]
-        spheres = self._candidate_spheres()
-        if not spheres:
+        ranges = self.size_ranges()
+        if not ranges:
             raise SceneError(self.file, "simulation.dt_s",
                              "an explicit dt_s: without particle sources the collision time is unknown",
                              Raw("nothing"))
         params = self._contact_params()
         tcs = []
-        for r, rho in spheres:
+        for r, _, rho in ranges:
             m = 4.0 / 3.0 * math.pi * r ** 3 * rho
             tcs.append(float(params.collision_time(0.5 * m, 0.5 * r)))
         return min(tcs)
@@ -142,7 +142,7 @@ class Scene:
         sim = self.simulation
         if sim["dt_s"] is not None:
             return sim["dt_s"]
-        frac = sim["dt_fraction"] if sim["dt_fraction"] is not None else _DEFAULT_DT_FRACTION
+        frac = sim["dt_fraction"] if sim["dt_fraction"] is not None else _core().DEFAULT_DT_FRACTION
         return frac * self.collision_time_s()
 
     def end_step(self, end_time_s: float | None = None) -> int:
@@ -156,17 +156,21 @@ class Scene:
             interval = self.simulation["end_time_s"] / 100.0
         return max(1, int(round(interval / self.dt_s())))
 
-    def _candidate_spheres(self) -> list[tuple[float, float]]:
-        """(radius, density) of the smallest spheres of each source."""
+    def size_ranges(self) -> list[tuple[float, float, float]]:
+        """(smallest radius m, largest radius m, density kg/m^3) of every particle source: the
+        spheres the scene can contain. The default time step takes the smallest of each, the guards
+        (tetwear.stability) both extremes."""
         out = []
         for k, s in enumerate(self.particles):
+            rho = s["density_kg_m3"]
             if s["type"] == "box_insert":
-                out.append((s["radius_min_m"], s["density_kg_m3"]))
+                out.append((s["radius_min_m"], s["radius_max_m"], rho))
             elif s["type"] == "lattice":
-                out.append((s["radius_m"], s["density_kg_m3"]))
+                out.append((s["radius_m"], s["radius_m"], rho))
             else:
                 spheres, _ = _list_spheres(s, self, k)
-                out += [(float(r), s["density_kg_m3"]) for r in np.unique(spheres[:, 3])]
+                if len(spheres):
+                    out.append((float(spheres[:, 3].min()), float(spheres[:, 3].max()), rho))
         return out
 
     def domain_box(self):
@@ -255,15 +259,8 @@ class Scene:
 
     # --- building ----------------------------------------------------------------------------------
     def _contact_params(self):
-        c = _core()
-        t = self.contact
-        cp = c.ContactParams()
-        cp.normal_model = getattr(c.NormalModel, t["model"])
-        cp.linear_scaling = getattr(c.LinearScaling, t["linear_scaling"])
-        for key, value in t.items():
-            if key not in ("model", "linear_scaling"):
-                setattr(cp, key, value)
-        return cp
+        from .contact_limits import params
+        return params(self.contact)
 
     def build(self, threads: int | None = None) -> "SceneSimulation":
         """Builds the simulation: particles, walls (by their registered builders), boundaries and the
@@ -275,6 +272,10 @@ class Scene:
         sp.dt_s = self.dt_s()
         sp.gravity = tuple(sim_t["gravity_m_s2"])
         sp.skin_m = sim_t["skin_m"]
+        if threads is None:   # before anything is built: OpenMP would abort mid-run
+            check_threads(sim_t["threads"], self.file, "simulation.threads")
+        else:
+            check_threads(threads, "threads", "value")
         sp.threads = threads if threads is not None else sim_t["threads"]
         sim = _call(self, "contact", "valid contact parameters", lambda: c.Simulation(sp))
 
@@ -317,6 +318,19 @@ class Scene:
         from .stability import check_build   # time step and declared speeds (StabilityError)
         model.stability_warnings = check_build(self, model)
         return model
+
+
+def thread_limit() -> int:
+    """Most threads a run may ask for: the CPUs of this machine. More gives no speed, and far more
+    than the machine can start makes OpenMP abort in the middle of a run."""
+    return os.cpu_count() or 1
+
+
+def check_threads(n: int, source: str, key: str):
+    """InputError naming source and key unless n is in 1..thread_limit()."""
+    limit = thread_limit()
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= limit:
+        raise InputError(source, key, f"a thread count in 1..{limit} (os.cpu_count() of this machine)", n)
 
 
 class SceneSimulation:

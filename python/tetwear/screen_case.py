@@ -184,12 +184,16 @@ def wear_measures(model) -> dict:
     out = {"removed_volume_m3": 0.0, "debris_m3": float(model.sim.stats()["total_debris_m3"]),
            "held_debris_m3": 0.0, "pending_debris_m3": 0.0, "volume_abs_error_m3": 0.0, "solver_failures": 0}
     for i in BAR_WALLS:
-        st = dict(model.walls[i].stats())
-        out["removed_volume_m3"] += float(st.get("removed_volume_m3", 0.0))
-        out["held_debris_m3"] += float(st.get("held_debris_m3", 0.0))
-        out["pending_debris_m3"] += float(st.get("debris_pending_m3", 0.0))
-        out["volume_abs_error_m3"] += float(st.get("volume_abs_error_m3", 0.0))
-        out["solver_failures"] += int(st.get("solver_failures", 0))
+        w = model.walls[i]
+        st = w.stats()
+        if w.kind == "tet":
+            out["removed_volume_m3"] += st.removed_volume_m3
+            out["held_debris_m3"] += st.held_debris_m3
+        else:   # surface
+            out["removed_volume_m3"] += w.removed_volume_m3
+            out["pending_debris_m3"] += st.debris_pending_m3
+            out["volume_abs_error_m3"] += st.abs_error_m3
+            out["solver_failures"] += int(st.solver_failures)
     return out
 
 

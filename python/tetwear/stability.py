@@ -1,6 +1,7 @@
 """Stability guards: a run either stays finite, conservative and meaningful, or stops with a
 StabilityError that names the knob, its value and its safe range (the CLI prints one line and exits
-with status 2). Two places call them:
+with status 2). This module decides every time-step message; `tetwear run` and `tetwear check
+--build` print the same ones. Two places call them:
 
   check_build(scene, model)  at the end of Scene.build(): the time step and the speeds the scene
                              declares, before anything runs; returns warnings for the run log.
@@ -11,7 +12,9 @@ with status 2). Two places call them:
 What each guard protects (contact_limits has the numerics):
   time step     above the stability limit of the contact's springs (damped: well below tc 2/pi)
                 the run diverges; above the onset limit a collision returns faster than it came
-                (energy from nothing). Both are computed for the scene's own law and restitution.
+                (energy from nothing). Both are computed for the scene's own law and restitution
+                by the engine (core/contact_limits.h). Below 10 steps per collision time a
+                warning: contacts are inaccurate.
   speed         an impact overlaps by about v / omega0 (+ v dt from the step that finds it); at
                 half the overlap at which the centre would reach the surface (a wall) or the other
                 centre (a pair), thin walls and edges give the wrong normal and one more step
@@ -36,31 +39,17 @@ from .errors import StabilityError
 OVERLAP_LIMIT = 0.5        # of the crossing overlap: error above (tunnelling)
 OVERLAP_WARNING = 0.1      # of the crossing overlap: warn above (contacts far softer than the spheres)
 RESTITUTION_WARNING = 0.05 # warn when the effective restitution is off by more than this
+STEPS_PER_COLLISION_WARNING = 10   # warn below this many steps per collision time: the usual bound
 SURFACE_UNAPPLIED = 1e-6   # exact solver: fraction of the debris it may leave unapplied (tolerance 1e-9 per update)
 TET_LOST_TO_REMOVED = 1.0  # tet wall: lost debris may not exceed removed volume (beyond one element)
 
 
 # --- what a scene declares -------------------------------------------------------------------------
 
-def scene_spheres(scene, sim) -> list[cl.Sphere]:
-    """The smallest and largest sphere of every particle source (the extremes of each limit:
-    small spheres are the stiffest under reference scaling, large ones overlap deepest)."""
-    out = set()
-    for s in scene.particles:
-        rho = s["density_kg_m3"]
-        if s["type"] == "box_insert":
-            radii = (s["radius_min_m"], s["radius_max_m"])
-        elif s["type"] == "lattice":
-            radii = (s["radius_m"],)
-        else:
-            radii = ()
-        out.update(cl.Sphere(float(r), float(rho)) for r in radii)
-    r = np.asarray(sim.particles.radius)
-    if r.size:   # list sources (and anything already placed)
-        m = np.asarray(sim.particles.mass)
-        rho = m / (4.0 / 3.0 * math.pi * r ** 3)
-        for i in {int(np.argmin(r)), int(np.argmax(r))}:
-            out.add(cl.Sphere(float(r[i]), float(rho[i])))
+def scene_spheres(scene) -> list[cl.Sphere]:
+    """The smallest and largest sphere of every particle source (Scene.size_ranges): the extremes of
+    each limit (small spheres are the stiffest under reference scaling, large ones overlap deepest)."""
+    out = {cl.Sphere(float(r), float(rho)) for lo, hi, rho in scene.size_ranges() for r in (lo, hi)}
     return sorted(out, key=lambda s: (s.radius_m, s.density_kg_m3))
 
 
@@ -115,7 +104,8 @@ def _dt_knob(scene, dt: float, limit: float) -> tuple[str, float, str]:
         return "simulation.dt_s", dt, f"dt_s <= {limit:.3g} s (stable, and no energy from contact onset)"
     tc = scene.collision_time_s()
     return ("simulation.dt_fraction", dt / tc,
-            f"dt_fraction <= {limit / tc:.3g} (stable, and no energy from contact onset; default 1/50)")
+            f"dt_fraction <= {limit / tc:.3g} (stable, and no energy from contact onset; "
+            f"default 1/{1.0 / cl.DEFAULT_DT_FRACTION:g})")
 
 
 def _safe_speed(contact: dict, c: cl.Contact, dt: float, extra: float = 0.0) -> float:
@@ -146,7 +136,7 @@ def safe_dt(scene, model, v_p: float | None = None, v_w: float | None = None) ->
         v_w = max(walls)[0] if walls else 0.0
     contact = scene.contact
     out = math.inf
-    for s in scene_spheres(scene, sim):
+    for s in scene_spheres(scene):
         for c in (cl.Contact(s), cl.Contact(s, pair=True)):
             v_stiff = _stiff_speed(contact, 2.0 * v_p if c.pair else v_p + v_w)
             out = min(out, cl.stability_limit_s(contact, c, v_stiff)[0], cl.energy_safe_limit_s(contact, c, v_stiff))
@@ -158,13 +148,14 @@ def check_build(scene, model) -> list[str]:
     warnings (inaccurate restitution, soft contacts) for the run log, one line per kind."""
     sim = model.sim
     dt = float(sim.dt) if float(sim.dt) > 0 else scene.dt_s()
-    spheres = scene_spheres(scene, sim)
+    spheres = scene_spheres(scene)
     if not spheres:
         return []
     v_p, v_key, fall = declared_speed(scene, sim)
     walls = wall_speeds(scene)
     v_w, w_key = max(walls) if walls else (0.0, "")
-    warnings = _check_time_step(scene, model, spheres, dt, v_p, v_w)
+    warnings = _check_coarse_step(scene, dt)
+    warnings += _check_time_step(scene, model, spheres, dt, v_p, v_w)
     warnings += _check_overlaps(scene, spheres, dt, v_p, v_key, fall, v_w, w_key)
     worst = {}
     for kind, score, text in warnings:
@@ -180,6 +171,18 @@ def _contacts(contact: dict, spheres):
     if not cl.hertz(contact) and contact["linear_scaling"] == "per_contact":
         spheres = spheres[:1]
     return [c for s in spheres for c in (cl.Contact(s), cl.Contact(s, pair=True))]
+
+
+def _check_coarse_step(scene, dt):
+    """Below STEPS_PER_COLLISION_WARNING steps per collision time (of the stiffest pair at the
+    reference speed, as the default step) the restitution and the friction are inaccurate."""
+    tc = scene.collision_time_s()
+    if dt <= tc / STEPS_PER_COLLISION_WARNING:
+        return []
+    n, default = STEPS_PER_COLLISION_WARNING, 1.0 / cl.DEFAULT_DT_FRACTION
+    return [("coarse", tc / dt, f"time step {dt:.6g} s is {tc / dt:.6g} steps per collision time ({tc:.6g} s): "
+                                f"below {n:g} steps per collision contacts are inaccurate; use dt <= tc/{n:g} "
+                                f"(default tc/{default:g})")]
 
 
 def _check_time_step(scene, model, spheres, dt, v_p, v_w):
@@ -337,7 +340,7 @@ class Monitor:
         received = _delta(st, prev, "debris_received_m3")
         unapplied = _delta(st, prev, "target_applied_m3") - _delta(st, prev, "swept_applied_m3")
         if solver == "exact" and received > 0 and unapplied > SURFACE_UNAPPLIED * received:
-            achieved = max(0.0, 1.0 - st.get("volume_error_max", 0.0))
+            achieved = max(0.0, 1.0 - st.max_relative_error)
             raise StabilityError("wear.acceleration", a, f"wear.acceleration <= about {a * achieved:.2g} at "
                                  f"update_interval_steps = {interval}",
                                  f"walls[{i}] (surface, exact solver): updates had to stop vertices at their shortest "
@@ -365,10 +368,10 @@ class Monitor:
         prev = self._prev[i]
         self._prev[i] = st
         lost, removed = _delta(st, prev, "lost_debris_m3"), _delta(st, prev, "removed_volume_m3")
-        element = st.get("initial_volume_m3", 0.0) / max(1, int(getattr(w, "element_count", 1)))
+        element = st.initial_volume_m3 / max(1, int(getattr(w, "element_count", 1)))
         if lost > TET_LOST_TO_REMOVED * removed + element:
             a = self._acceleration()
-            total = max(_delta(st, prev, "debris_received_m3"), 1e-300)
+            total = max(_delta(st, prev, "total_debris_m3"), 1e-300)
             interval = int(getattr(w, "update_interval_steps", 1))
             raise StabilityError("wear.acceleration", a,
                                  f"wear.acceleration <= about {a * removed / (removed + lost):.2g} at "
@@ -379,8 +382,9 @@ class Monitor:
                                  "debris per update grows with acceleration x update interval")
 
 
-def _delta(now: dict, before: dict, key: str) -> float:
-    return now.get(key, 0.0) - before.get(key, 0.0)
+def _delta(now, before, field: str) -> float:
+    """Change of a stats field (the engine's name: a misspelt one raises AttributeError)."""
+    return getattr(now, field) - getattr(before, field)
 
 
 def _normals(v, t):
@@ -388,9 +392,7 @@ def _normals(v, t):
     return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
-def _stats(w) -> dict:
+def _stats(w):
+    """The wall's typed stats (None for walls without)."""
     s = getattr(w, "stats", None)
-    if s is None:
-        return {}
-    s = s() if callable(s) else s
-    return dict(s) if isinstance(s, dict) else {}
+    return s() if callable(s) else s

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError, Raw
+from .output import REMOVED_VOLUME
 from .sweep import FAILED_FILE, RESULT_FILE
 
 MEASURES = {
@@ -157,7 +158,7 @@ def _sweep_reference(results_dir) -> str | None:
 def _final(stats, wall):
     """(end time, removed volume of the wearable walls, Archard debris of the run) at the last output."""
     t = stats["time_s"]
-    v = walls_total(stats, "removed_volume_m3")
+    v = walls_total(stats, REMOVED_VOLUME)
     d = stats.get("total_debris_m3")
     return (float(t[-1]), float(v[-1]) if v is not None else math.nan,
             float(d[-1]) if d is not None else math.nan)

@@ -1,5 +1,9 @@
 """The tetwear command: a bad scene exits with status 2, prints one line naming the file, the key
 and what was expected, and writes nothing; check, run, demo and the sub-command registry."""
+import os
+import subprocess
+from pathlib import Path
+
 import pytest
 
 from tetwear.cli import build_parser, main
@@ -115,3 +119,60 @@ def test_demo_runs(tmp_path, capsys):
     assert main(["demo", "--out", str(out), "--until", "0.04", "--quiet"]) == 0
     lines = (out / "stats.csv").read_text().splitlines()
     assert len(lines) == 1 + 3 and int(lines[-1].split(",")[2]) > 0   # t = 0, 0.02, 0.04; particles
+
+
+# --- through the installed command, as a user runs it ----------------------------------------------
+
+REPO = Path(__file__).resolve().parents[2]
+TETWEAR = REPO / ".venv" / "bin" / "tetwear"
+
+
+def _tetwear(*args, cwd):
+    return subprocess.run([str(TETWEAR), *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+def _scene(tmp_path, old, new):
+    assert old in GOOD
+    p = tmp_path / "s.toml"
+    p.write_text(GOOD.replace(old, new))
+    return p
+
+
+def test_run_and_check_print_the_same_time_step_warnings(tmp_path):
+    # dt = tc/5 is stable and creates no energy (limits 0.50 tc and 0.38 tc at e = 0.5) but is
+    # coarse: both commands warn, with the same words, from the one guard module.
+    scene = _scene(tmp_path, "end_time_s = 0.004", "end_time_s = 0.004\ndt_fraction = 0.2")
+    run = _tetwear("run", scene, "--out", tmp_path / "out", "--quiet", cwd=tmp_path)
+    check = _tetwear("check", scene, "--build", cwd=tmp_path)
+    assert run.returncode == 0 and check.returncode == 0, (run.stderr, check.stderr)
+    from_run = [ln for ln in run.stderr.splitlines() if ln.startswith("warning: ")]
+    from_check = [ln.strip() for ln in check.stdout.splitlines() if ln.strip().startswith("warning: ")]
+    assert from_run and from_run == from_check
+    assert any("5 steps per collision time" in ln for ln in from_run), from_run
+
+
+def test_run_and_check_stop_a_too_large_time_step_with_the_same_message(tmp_path):
+    scene = _scene(tmp_path, "end_time_s = 0.004", "end_time_s = 0.004\ndt_fraction = 0.6")
+    run = _tetwear("run", scene, "--out", tmp_path / "out", cwd=tmp_path)
+    check = _tetwear("check", scene, "--build", cwd=tmp_path)
+    assert run.returncode == 2 and check.returncode == 2
+    assert run.stderr == check.stderr and len(run.stderr.splitlines()) == 1
+    assert "simulation.dt_fraction = 0.6" in run.stderr and "safe range: dt_fraction <= 0.379" in run.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("where", ["scene", "flag"])
+def test_more_threads_than_the_machine_has_exit_2_before_writing(tmp_path, where):
+    limit = os.cpu_count()
+    if where == "scene":
+        scene = _scene(tmp_path, "end_time_s = 0.004", "end_time_s = 0.004\nthreads = 100000")
+        flags, key = [], "simulation.threads"
+    else:
+        scene = _scene(tmp_path, "end_time_s = 0.004", "end_time_s = 0.004")
+        flags, key = ["--threads", "100000"], "--threads"
+    out = tmp_path / "out"
+    r = _tetwear("run", scene, "--out", out, *flags, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert len(r.stderr.splitlines()) == 1
+    assert key in r.stderr and f"1..{limit}" in r.stderr and "100000" in r.stderr, r.stderr
+    assert not out.exists() or not any(out.iterdir())

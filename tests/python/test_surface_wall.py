@@ -9,6 +9,7 @@ import pytest
 c = pytest.importorskip("tetwear._core")
 
 from tetwear.errors import SceneError  # noqa: E402
+from tetwear.output import wall_columns  # noqa: E402
 from tetwear.scene import Scene  # noqa: E402
 
 
@@ -99,11 +100,11 @@ def test_sliding_sphere_exact_removes_aKWvt_over_H():
     # sliding speed is the wall's. 1e-4 covers that.
     assert debris == pytest.approx(expected, rel=1e-4)
     # The wall's bookkeeping against the engine's debris, and its swept volume: 1e-9 (exact solver).
-    assert s["debris_received_m3"] == pytest.approx(debris, rel=1e-12)
-    assert s["swept_applied_m3"] == pytest.approx(debris, rel=1e-9)
-    assert s["removed_volume_m3"] == pytest.approx(debris, rel=1e-9)
-    assert s["volume_error_max"] <= 1e-9
-    assert s["solver_failures"] == 0 and s["updates"] == round(t / sim.dt)
+    assert s.debris_received_m3 == pytest.approx(debris, rel=1e-12)
+    assert s.swept_applied_m3 == pytest.approx(debris, rel=1e-9)
+    assert wall.removed_volume_m3 == pytest.approx(debris, rel=1e-9)
+    assert s.max_relative_error <= 1e-9
+    assert s.solver_failures == 0 and s.updates == round(t / sim.dt)
     # The worn groove is under the sphere's track only: depth > 0 there, 0 far away.
     depth = wall.vertex_depth_m()
     assert depth.max() > 0 and np.all(depth >= -1e-18)
@@ -113,15 +114,15 @@ def test_sliding_sphere_thesis_error_is_reported():
     sim, wall, W, v, t, law = sliding_sphere("thesis")
     s = wall.stats()
     debris = sim.stats()["total_debris_m3"]
-    rel = abs(s["swept_applied_m3"] - debris) / debris
+    rel = abs(s.swept_applied_m3 - debris) / debris
     print(f"thesis solver, sliding sphere: relative volume error {rel:.3g}, max per update "
-          f"{s['volume_error_max']:.3g}, failures {s['solver_failures']} of {s['updates']} updates")
+          f"{s.max_relative_error:.3g}, failures {s.solver_failures} of {s.updates} updates")
     # The plate sits at z = 0, where the debris vectors resolve exactly, and flat vertical moves
     # sweep a volume linear in the scale: the thesis's iteration converges within its tolerance.
-    assert s["solver_failures"] == 0
-    assert s["volume_error_max"] <= 1e-6
+    assert s.solver_failures == 0
+    assert s.max_relative_error <= 1e-6
     hist = wall.evaluation_histogram()
-    assert hist.sum() == s["updates"]
+    assert hist.sum() == s.updates
 
 
 def test_engine_checkpoint_resumes_the_wall_bit_for_bit():
@@ -149,7 +150,28 @@ def test_periodic_companions_move_together():
     for a, b in pairs:
         assert np.array_equal(d[a], d[b])
     assert d[2, 2] < 0
-    assert w.stats()["swept_applied_m3"] == pytest.approx(2e-6, rel=1e-9)
+    assert w.stats().swept_applied_m3 == pytest.approx(2e-6, rel=1e-9)
+
+
+def test_stats_are_typed_and_keep_their_csv_columns():
+    # Typed stats: the engine's field names; a misspelt one raises instead of reading as zero.
+    v, t = plate(6, 4, 0.6, 0.4)
+    w = c.SurfaceWall(v, t, solver="exact")
+    w.deposit(4, (0.27, 0.02, 0.0), (0, 0, 1), 2e-6)
+    w.update()
+    s = w.stats()
+    assert s.updates == 1 and s.debris_received_m3 == 2e-6
+    with pytest.raises(AttributeError):
+        s.debris_recieved_m3
+    with pytest.raises(AttributeError):
+        s.volume_error_max    # a stats.csv column name, not the engine's field (max_relative_error)
+    cols = wall_columns(w)
+    assert list(cols) == ["removed_volume_m3", "debris_received_m3", "debris_pending_m3", "swept_applied_m3",
+                          "target_applied_m3", "volume_abs_error_m3", "volume_error_last", "volume_error_max",
+                          "updates", "solver_failures", "solver_evaluations", "solver_rescalings",
+                          "triangles_visited_last", "triangles_visited", "vertices_moved_last"]
+    assert cols["volume_error_max"] == s.max_relative_error and cols["removed_volume_m3"] == w.removed_volume_m3
+    assert s.as_dict()["evaluations"] == cols["solver_evaluations"] == s.evaluations
 
 
 def scene_dict(**wall):
@@ -174,8 +196,8 @@ def test_scene_builds_a_surface_wall_with_companions():
     assert wall.periodic_companions.shape == (11, 2)
     model.run_steps(200)
     st = wall.stats()
-    assert st["updates"] > 0
-    assert st["swept_applied_m3"] == pytest.approx(st["target_applied_m3"], rel=1e-9)
+    assert st.updates > 0
+    assert st.swept_applied_m3 == pytest.approx(st.target_applied_m3, rel=1e-9)
 
 
 def test_companions_found_across_a_rotated_placement():

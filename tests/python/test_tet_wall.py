@@ -12,6 +12,7 @@ import pytest
 from tetwear import _core as c
 from tetwear import tet_kernels as tk
 from tetwear.errors import SceneError
+from tetwear.output import wall_columns
 from tetwear.scene import Scene
 
 REPO = Path(__file__).resolve().parents[2]
@@ -58,10 +59,10 @@ def simulation(tc=5e-4, restitution=0.3, friction=0.0, dt=0.0):
 
 def assert_balanced(w, rel=1e-12):
     s = w.stats()
-    total = s["debris_received_m3"]
-    assert abs(s["balance_residual_m3"]) <= rel * max(total, 1e-300), s
-    assert (s["live_volume_m3"] + s["removed_volume_m3"] + s["fragment_volume_m3"]
-            == pytest.approx(s["initial_volume_m3"], rel=rel, abs=0))
+    total = s.total_debris_m3
+    assert abs(s.balance_residual_m3) <= rel * max(total, 1e-300), s
+    assert (s.live_volume_m3 + s.removed_volume_m3 + s.fragment_volume_m3
+            == pytest.approx(s.initial_volume_m3, rel=rel, abs=0))
 
 
 # --- construction --------------------------------------------------------------------------------
@@ -71,9 +72,9 @@ def test_wall_from_the_thin_plate_geo():
     mesh = meshing.load_mesh(REPO / "meshes" / "thin_plate.geo", 0.005)
     w = c.TetWall(mesh.nodes, mesh.tets, mesh.anchor_faces, mesh.nowear_faces)
     s = w.stats()
-    assert s["initial_volume_m3"] == pytest.approx(0.1 * 0.1 * 0.004, rel=1e-12)
-    assert (s["holes"], s["components"], s["euler_characteristic"]) == (0, 1, 1)
-    assert s["live_elements"] == mesh.tets.shape[0]
+    assert s.initial_volume_m3 == pytest.approx(0.1 * 0.1 * 0.004, rel=1e-12)
+    assert (s.holes, s.components, s.euler_characteristic) == (0, 1, 1)
+    assert s.live_elements == mesh.tets.shape[0]
     assert w.verify() == ""
     v, t = w.surface()
     faces, _, _ = mesh.boundary()
@@ -85,7 +86,23 @@ def test_wall_from_the_thin_plate_geo():
     rim = int(np.flatnonzero(fields["nowear"] == 1)[0])
     w.deposit(rim, 1e-9, (1.0, 0.0, 0.0))
     w.update(0.0)
-    assert w.stats()["unwearable_debris_m3"] == 1e-9 and w.stats()["removed_elements"] == 0
+    assert w.stats().unwearable_debris_m3 == 1e-9 and w.stats().removed_elements == 0
+    # Typed stats: the engine's field names; a misspelt one (or a stats.csv column name that is not
+    # the field's) raises instead of reading as zero.
+    s = w.stats()
+    with pytest.raises(AttributeError):
+        s.removed_volume_m
+    with pytest.raises(AttributeError):
+        s.debris_received_m3   # the column's name; the field is total_debris_m3
+    cols = wall_columns(w)
+    assert list(cols) == ["debris_received_m3", "removed_volume_m3", "held_debris_m3", "lost_debris_m3",
+                          "unwearable_debris_m3", "fragment_volume_m3", "fragment_debris_m3", "balance_residual_m3",
+                          "initial_volume_m3", "live_volume_m3", "live_elements", "removed_elements",
+                          "fragment_elements", "fragments", "holes", "hole_events", "components",
+                          "euler_characteristic", "geometry_updates", "stale_features", "carry_limit_hits",
+                          "collapse_moves", "collapse_clamps", "collapse_rejected_moves", "degenerate_removed",
+                          "collapse_debt_m3"]
+    assert cols["debris_received_m3"] == s.total_debris_m3 == 1e-9 and cols["geometry_updates"] == s.updates
 
 
 def test_scene_builds_a_tet_wall_and_names_bad_keys(tmp_path):
@@ -99,7 +116,7 @@ def test_scene_builds_a_tet_wall_and_names_bad_keys(tmp_path):
     wall = model.walls[0]
     assert wall.kind == "tet" and wall.update_interval_steps == 2 and wall.mode == "remove"
     model.run_steps(20)
-    assert set(wall.stats()) >= {"removed_volume_m3", "held_debris_m3", "lost_debris_m3", "holes", "fragments"}
+    assert set(wall_columns(wall)) >= {"removed_volume_m3", "held_debris_m3", "lost_debris_m3", "holes", "fragments"}
     bad = dict(d, walls=[dict(d["walls"][0], mode="melt")])
     with pytest.raises(SceneError) as e:
         Scene.from_dict(bad, source="s.toml", base_dir=tmp_path)
@@ -140,8 +157,8 @@ def test_sliding_sphere_wears_what_archard_says(mode, interval):
         from_records += float(np.sum(a * K * r["normal_force"] * r["tangential_speed"] * r["dt"] / H))
     t = sim.time - t0
     s = w.stats()
-    worn = s["removed_volume_m3"] + s["held_debris_m3"]
-    assert s["lost_debris_m3"] == 0.0
+    worn = s.removed_volume_m3 + s.held_debris_m3
+    assert s.lost_debris_m3 == 0.0
     assert worn == pytest.approx(from_records, rel=1e-9)
     m = sim.particles.mass[0]
     archard = a * K * (m * G) * (omega * R) * t / H
@@ -149,11 +166,11 @@ def test_sliding_sphere_wears_what_archard_says(mode, interval):
     v_el = h ** 3 / 6
     assert archard / v_el > 40               # the test wears through many elements
     if mode == "remove":
-        assert s["removed_elements"] > 30
-        assert 0.0 <= worn - s["removed_volume_m3"] < 3 * v_el
+        assert s.removed_elements > 30
+        assert 0.0 <= worn - s.removed_volume_m3 < 3 * v_el
     else:
-        assert s["collapse_moves"] > 0
-        assert s["removed_volume_m3"] == pytest.approx(worn, rel=1e-12)
+        assert s.collapse_moves > 0
+        assert s.removed_volume_m3 == pytest.approx(worn, rel=1e-12)
     assert_balanced(w)
     assert w.verify() == ""
 
@@ -264,7 +281,7 @@ def test_thin_plate_first_hole_where_and_when_the_stream_says():
     rms = math.sqrt(max(pos2_sum / q_sum - centre @ centre, 0.0))
     assert np.linalg.norm(np.array(hole["position"][:2]) - centre) <= rms + h
     assert abs(centre[0] - 0.015) < 0.004       # the stream lands ~15 mm downstream of the nozzle
-    assert w.stats()["holes"] >= 1
+    assert w.stats().holes >= 1
     assert_balanced(w)
     assert w.verify(False) == ""
     assert any("through-hole 1 opened" in e for e in w.events())
@@ -300,15 +317,15 @@ def test_extremes_stay_finite_and_conservative(case):
     sim.set_wear_law(c.ArchardWear(coefficient=1e-6, hardness_pa=1.0, acceleration=a))
     removed_per_update = []
     for _ in range(40):
-        before = w.stats()["removed_elements"]
+        before = w.stats().removed_elements
         sim.run_steps(50)
-        removed_per_update.append(w.stats()["removed_elements"] - before)
+        removed_per_update.append(w.stats().removed_elements - before)
         x, v = sim.particles.position, sim.particles.velocity
         assert np.all(np.isfinite(x)) and np.all(np.isfinite(v))
         assert np.all(np.linalg.norm(v, axis=1) < 10.0)
         assert_balanced(w)
     s = w.stats()
-    assert s["removed_elements"] > 0
+    assert s.removed_elements > 0
     if case == "acceleration_1e6":
         assert max(removed_per_update) > 100  # hundreds of elements within 50 steps
     assert w.verify(False) == ""
@@ -338,6 +355,6 @@ def test_checkpoint_resumes_bit_exactly(mode):
     b_sim.load_state(state)
     a_sim.run_steps(700)
     b_sim.run_steps(700)
-    assert a_wall.stats()["removed_elements"] > 0
+    assert a_wall.stats().removed_elements > 0
     assert a_wall.save_state() == b_wall.save_state()
     assert a_sim.save_state() == b_sim.save_state()

@@ -83,12 +83,12 @@ def run(args) -> int:
     removed_total = [0] * len(configs)
     for _ in range(args.repeats):
         for i, (h, accel, sim, wall) in enumerate(configs):
-            before = wall.stats()["removed_elements"]
+            before = wall.stats().removed_elements
             u0 = wall.timing()["update_time_s"]
             t0 = time.perf_counter()
             sim.run_steps(args.steps)
             dt = time.perf_counter() - t0
-            n_removed = wall.stats()["removed_elements"] - before
+            n_removed = wall.stats().removed_elements - before
             update_s[i] += wall.timing()["update_time_s"] - u0   # the wall's own clock, all blocks
             removed_total[i] += n_removed
             if dt < best[i]:

@@ -29,8 +29,7 @@ def run(args) -> int:
     if args.build:
         model = scene.build()
         print(f"  built: {len(model.sim.particles.radius)} particles placed, {len(model.walls)} walls")
-        warning = model.sim.time_step_warning()
-        if warning:
-            print(f"  warning: {warning}")
+        for text in model.stability_warnings:   # the same warnings as `tetwear run` prints
+            print(f"  warning: {text}")
     print("ok")
     return 0

@@ -107,10 +107,10 @@ def rounding_point(debris_m3: float, updates: int = 60, offset=(0.5, 0.1, 0.5)) 
             w.deposit(tri, tuple(v[t[tri]].mean(0)), (0.0, 0.0, 1.0), debris_m3 * (0.5 + rng.random()))
             w.end_step(k * 1e-5, k)
         s = w.stats()
-        out[f"{solver}_failed_fraction"] = s["solver_failures"] / s["updates"]
-        out[f"{solver}_total_rel_error"] = _rel(s["swept_applied_m3"], s["debris_received_m3"])
+        out[f"{solver}_failed_fraction"] = s.solver_failures / s.updates
+        out[f"{solver}_total_rel_error"] = _rel(s.swept_applied_m3, s.debris_received_m3)
         if solver == "thesis":
-            out["thesis_calls_mean"] = s["solver_evaluations"] / s["updates"]
+            out["thesis_calls_mean"] = s.evaluations / s.updates
     return out
 
 

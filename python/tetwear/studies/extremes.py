@@ -346,8 +346,10 @@ class _Checks:
                 msg = None
             if msg:
                 return msg
-            st = _stats(w)
-            received += st.get("debris_received_m3", 0.0)
+            if kind == "tet":
+                received += w.stats().total_debris_m3
+            elif kind == "surface":
+                received += w.stats().debris_received_m3
         total = float(sim.total_debris)
         if total > 0 and abs(total - received) > BALANCE_RTOL * total:
             return f"walls received {received:.17g} m^3 of the {total:.17g} m^3 the wear law produced"
@@ -359,21 +361,21 @@ class _Checks:
         return None
 
     def _tet(self, i, w, x):
-        st = _stats(w)
-        total = st["debris_received_m3"]
-        parts = (st["removed_volume_m3"] + st["held_debris_m3"] + st["lost_debris_m3"] + st["unwearable_debris_m3"]
-                 + st["fragment_debris_m3"])
+        st = w.stats()
+        total = st.total_debris_m3
+        parts = (st.removed_volume_m3 + st.held_debris_m3 + st.lost_debris_m3 + st.unwearable_debris_m3
+                 + st.fragment_debris_m3)
         if total > 0:
             self.balance = max(self.balance, abs(total - parts) / total)
             if abs(total - parts) > BALANCE_RTOL * total:
                 return f"walls[{i}] debris balance off by {abs(total - parts) / total:.3g} of the total"
-        removed = st["removed_elements"] + st["degenerate_removed"]
-        updates = st["geometry_updates"]
+        removed = st.removed_elements + st.degenerate_removed
+        updates = st.updates
         if updates > self._updates[i]:   # mean over the chunk's updates (exact with one per chunk)
             per = (removed - self._removed[i]) / (updates - self._updates[i])
             self.max_per_update = max(self.max_per_update, int(math.ceil(per)))
         self._removed[i], self._updates[i] = removed, updates
-        self.holes = max(self.holes, int(st["holes"]))
+        self.holes = max(self.holes, int(st.holes))
         nodes, tets, _ = w.volume()
         inside = _inside_tets(np.asarray(x), np.asarray(nodes), np.asarray(tets))
         if inside.any():
@@ -381,14 +383,14 @@ class _Checks:
         return None
 
     def _surface(self, i, w, x):
-        st = _stats(w)
-        total = st["debris_received_m3"]
-        parts = st["target_applied_m3"] + st["debris_pending_m3"]
+        st = w.stats()
+        total = st.debris_received_m3
+        parts = st.target_applied_m3 + st.debris_pending_m3
         if total > 0:
             self.balance = max(self.balance, abs(total - parts) / total)
             if abs(total - parts) > BALANCE_RTOL * total:
                 return f"walls[{i}] debris balance off by {abs(total - parts) / total:.3g} of the total"
-            self.max_ratio = max(self.max_ratio, (st["target_applied_m3"] - st["swept_applied_m3"]) / total)
+            self.max_ratio = max(self.max_ratio, (st.target_applied_m3 - st.swept_applied_m3) / total)
         v, t = w.surface()
         below = _below_sheet(np.asarray(x), np.asarray(v), np.asarray(t))
         if below.any():
@@ -409,13 +411,6 @@ class _Checks:
         return {"max_speed_m_s": self.max_speed, "max_energy_gain": self.max_gain,
                 "balance_residual": self.balance, "max_elements_per_update": self.max_per_update,
                 "holes": self.holes, "surface_unapplied_fraction": self.max_ratio}
-
-
-def _stats(w) -> dict:
-    s = getattr(w, "stats", None)
-    if s is None:
-        return {}
-    return dict(s() if callable(s) else s)
 
 
 def _inside_tets(x, nodes, tets):
