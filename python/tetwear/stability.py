@@ -19,13 +19,9 @@ What each guard protects (contact_limits has the numerics):
                 half the overlap at which the centre would reach the surface (a wall) or the other
                 centre (a pair), thin walls and edges give the wrong normal and one more step
                 passes through: tunnelling. Checked on the declared speeds and on the running ones.
-  surface wall  the exact solver stops a vertex at its shortest edge: the rest of that update's
-                debris is not applied (debris lost). Any solver: a triangle turned over (normal
-                against its original one) means the surface folded and its contacts are wrong.
-  tet wall      debris that finds no material behind the elements it wore is booked as lost;
-                that is right after a breakthrough, but once more debris is lost between two
-                checks than the wall lost volume (plus one element), one update wears through more
-                than the mesh holds there and the worn geometry no longer follows the debris.
+  walls         each wall type guards its own wear, in its own package (its registration's
+                `guard`: tetwear.walls.surface.guard, tetwear.walls.tet.guard); the Monitor makes one
+                per wall and calls it after every chunk, never asking what kind the wall is.
 """
 from __future__ import annotations
 
@@ -40,8 +36,6 @@ OVERLAP_LIMIT = 0.5        # of the crossing overlap: error above (tunnelling)
 OVERLAP_WARNING = 0.1      # of the crossing overlap: warn above (contacts far softer than the spheres)
 RESTITUTION_WARNING = 0.05 # warn when the effective restitution is off by more than this
 STEPS_PER_COLLISION_WARNING = 10   # warn below this many steps per collision time: the usual bound
-SURFACE_UNAPPLIED = 1e-6   # exact solver: fraction of the debris it may leave unapplied (tolerance 1e-9 per update)
-TET_LOST_TO_REMOVED = 1.0  # tet wall: lost debris may not exceed removed volume (beyond one element)
 
 
 # --- what a scene declares -------------------------------------------------------------------------
@@ -262,18 +256,11 @@ class Monitor:
         walls = wall_speeds(self.scene)
         self.wall_speed = max(walls)[0] if walls else 0.0
         self.wall_key = max(walls)[1] if walls else ""
-        self._prev = {}
-        self._step = {i: int(model.sim.step_count) for i in range(len(model.walls))}
-        self._normals0 = {}
-        self._h_min = {}
-        for i, w in enumerate(model.walls):
-            kind = getattr(w, "kind", "")
-            if kind == "surface":
-                v, t = np.asarray(w.original_vertices()), np.asarray(w.triangles())
-                self._normals0[i] = _normals(v, t)
-                e = np.linalg.norm(v[t] - v[np.roll(t, 1, axis=1)], axis=2)
-                self._h_min[i] = float(e.min())
-            self._prev[i] = _stats(w)
+        # Each wall type guards its own wear (tetwear.walls.<type>: its `guard`).
+        from .walls import WALL_BUILDERS
+        self._guards = [WALL_BUILDERS[t["type"]].guard(i, w, self)
+                        for i, (w, t) in enumerate(zip(model.walls, self.scene.walls))
+                        if WALL_BUILDERS[t["type"]].guard is not None]
 
     @property
     def source(self) -> str:
@@ -283,12 +270,8 @@ class Monitor:
         sim = self.model.sim
         self._check_finite(sim)
         self._check_speed(sim)
-        for i, w in enumerate(self.model.walls):
-            kind = getattr(w, "kind", "")
-            if kind == "surface":
-                self._check_surface(i, w, sim)
-            elif kind == "tet":
-                self._check_tet(i, w)
+        for guard in self._guards:
+            guard.check(sim)
 
     # --- particles ---
     def _check_finite(self, sim):
@@ -325,74 +308,8 @@ class Monitor:
                                  self.source, "stiffen the contact (a shorter contact.collision_time_s) or find what "
                                  "accelerates the particles")
 
-    # --- wearable walls ---
-    def _acceleration(self):
+    # --- for the walls' guards ---
+    def acceleration(self) -> float:
+        """The scene's wear acceleration factor (0 without wear): what a wall's guard names."""
         w = self.scene.wear
         return float(w["acceleration"]) if w is not None else 0.0
-
-    def _check_surface(self, i, w, sim):
-        st = _stats(w)
-        prev = self._prev[i]
-        self._prev[i] = st
-        a = self._acceleration()
-        solver = getattr(w, "solver", "?")
-        interval = int(getattr(w, "update_interval_steps", 1))
-        received = _delta(st, prev, "debris_received_m3")
-        unapplied = _delta(st, prev, "target_applied_m3") - _delta(st, prev, "swept_applied_m3")
-        if solver == "exact" and received > 0 and unapplied > SURFACE_UNAPPLIED * received:
-            achieved = max(0.0, 1.0 - st.max_relative_error)
-            raise StabilityError("wear.acceleration", a, f"wear.acceleration <= about {a * achieved:.2g} at "
-                                 f"update_interval_steps = {interval}",
-                                 f"walls[{i}] (surface, exact solver): updates had to stop vertices at their shortest "
-                                 f"edge (the surface would fold), leaving {unapplied / received:.2%} of the debris "
-                                 f"of steps {self._step[i]}..{int(sim.step_count)} unapplied", self.source,
-                                 "debris per update grows with acceleration x update interval")
-        self._step[i] = int(sim.step_count)
-        n = _normals(np.asarray(w.vertices()), np.asarray(w.triangles()))
-        flipped = int(np.count_nonzero(np.einsum("ij,ij->i", n, self._normals0[i]) <= 0))
-        if flipped:
-            updates = max(1, _delta(st, prev, "updates"))
-            contacts = max(1, int(sim.stats()["wall_contacts"]))
-            q = max(received, 1e-300) / (updates * contacts)
-            a_safe = a * min(1.0, self._h_min[i] ** 3 / q)
-            raise StabilityError("wear.acceleration", a,
-                                 f"wear.acceleration <= about {a_safe:.2g} at update_interval_steps = {interval} "
-                                 f"(debris per contact and update below the shortest edge cubed)",
-                                 f"walls[{i}] (surface, {solver} solver): {flipped} triangle{'s' if flipped != 1 else ''} "
-                                 f"turned over by step "
-                                 f"{int(sim.step_count)}: vertices moved farther than their edges in one update, so "
-                                 f"the surface folded and its contacts are wrong", self.source)
-
-    def _check_tet(self, i, w):
-        st = _stats(w)
-        prev = self._prev[i]
-        self._prev[i] = st
-        lost, removed = _delta(st, prev, "lost_debris_m3"), _delta(st, prev, "removed_volume_m3")
-        element = st.initial_volume_m3 / max(1, int(getattr(w, "element_count", 1)))
-        if lost > TET_LOST_TO_REMOVED * removed + element:
-            a = self._acceleration()
-            total = max(_delta(st, prev, "total_debris_m3"), 1e-300)
-            interval = int(getattr(w, "update_interval_steps", 1))
-            raise StabilityError("wear.acceleration", a,
-                                 f"wear.acceleration <= about {a * removed / (removed + lost):.2g} at "
-                                 f"update_interval_steps = {interval}",
-                                 f"walls[{i}] (tet): {lost / total:.0%} of the recent debris found no material behind "
-                                 f"the elements it wore ({lost:.3g} m^3 lost against {removed:.3g} m^3 removed): one "
-                                 f"update wears through more than the wall holds there", self.source,
-                                 "debris per update grows with acceleration x update interval")
-
-
-def _delta(now, before, field: str) -> float:
-    """Change of a stats field (the engine's name: a misspelt one raises AttributeError)."""
-    return getattr(now, field) - getattr(before, field)
-
-
-def _normals(v, t):
-    n = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
-    return n / np.linalg.norm(n, axis=1, keepdims=True)
-
-
-def _stats(w):
-    """The wall's typed stats (None for walls without)."""
-    s = getattr(w, "stats", None)
-    return s() if callable(s) else s

@@ -231,6 +231,9 @@ class WallType:
     doc: str = ""
     checks: Sequence = ()
     knobs: Mapping[str, Knob] = dc_field(default_factory=dict)
+    # guard(index, bound wall, monitor) -> an object whose check(sim) raises StabilityError when the
+    # wall's wear has gone wrong; tetwear.stability.Monitor makes one per wall after building.
+    guard: Callable | None = None
 
     def table(self) -> Table:
         type_field = Field("type", String((self.name,)), self.name, "wall type")
@@ -245,13 +248,14 @@ WALL_BUILDERS: dict[str, WallType] = {}
 
 
 def wall_type(name: str, fields: Sequence[Field], doc: str = "", checks: Sequence = (),
-              knobs: Callable[[WallType], Mapping[str, Knob]] | None = None):
+              knobs: Callable[[WallType], Mapping[str, Knob]] | None = None, guard: Callable | None = None):
     """Decorator that registers builder(table, ctx) as wall type `name` with its fields; knobs(wall
-    type) returns its speed knobs by name (it may use the type's fields, e.g. key_knob)."""
+    type) returns its speed knobs by name (it may use the type's fields, e.g. key_knob); guard is
+    its run-time stability check (see WallType.guard)."""
     def register(build: Builder) -> Builder:
         if name in WALL_BUILDERS:
             raise RuntimeError(f"wall type {name!r} registered twice")
-        wt = WallType(name, list(fields), build, doc, list(checks))
+        wt = WallType(name, list(fields), build, doc, list(checks), guard=guard)
         if knobs is not None:
             wt.knobs = dict(knobs(wt))
         WALL_BUILDERS[name] = wt

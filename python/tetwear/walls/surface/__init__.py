@@ -9,10 +9,11 @@ boundary of a tetrahedral mesh of a ``.geo``/``.msh`` file (``geo``: the same ge
 across a periodic axis of the scene become periodic companions (thesis Listing D.4)."""
 import numpy as np
 
-from ..errors import Raw
-from ..schema import ABSENT, Boolean, Field, FilePath, Integer, ListOf, Number, String, Vector, exactly_one
-from .base import Knob, key_knob, wall_type
-from .mesh import SURFACE_SUFFIXES, read_surface
+from ...errors import Raw
+from ...schema import ABSENT, Boolean, Field, FilePath, Integer, ListOf, Number, String, Vector, exactly_one
+from ..base import Knob, key_knob, wall_type
+from ..mesh import SURFACE_SUFFIXES, read_surface
+from .guard import SurfaceGuard
 
 SOLVERS = ("thesis", "exact")
 STRUCTURED = ("grizzly_bar", "plate")
@@ -23,7 +24,7 @@ DEFAULT_SEGMENTS = {"grizzly_bar": [180, 5, 3], "plate": [20, 20]}
 
 def segments_for_spacing(table, h: float) -> list[int]:
     """Segment counts of a structured surface with spacing about h (m)."""
-    from .. import surface_meshes as sm
+    from ... import surface_meshes as sm
     if table.get("structured") == "plate":
         lx, ly = table.get("plate_size_m", (0.2, 0.2))
         return [max(1, round(lx / h)), max(1, round(ly / h))]
@@ -38,7 +39,7 @@ def element_size(table) -> float | None:
     h = table.get("element_size_m")
     if h is not None or table.get("structured") is None:
         return h
-    from .. import surface_meshes as sm
+    from ... import surface_meshes as sm
     seg = table.get("segments") or DEFAULT_SEGMENTS[table["structured"]]
     if table["structured"] == "plate":
         return max(table["plate_size_m"][0] / seg[0], table["plate_size_m"][1] / seg[1])
@@ -118,6 +119,7 @@ def _check(values, where):
     ],
     checks=[_check],
     knobs=_knobs,
+    guard=SurfaceGuard,
 )
 def build(table, ctx):
     c = ctx.core
@@ -146,7 +148,7 @@ def build(table, ctx):
 
 def _geometry(table, ctx):
     """(vertices #V x 3, triangles #T x 3) in the geometry's own frame, before placement."""
-    from .. import surface_meshes as sm
+    from ... import surface_meshes as sm
     if table["structured"] is not None:
         shape = table["structured"]
         seg = table["segments"] or DEFAULT_SEGMENTS[shape]
@@ -157,8 +159,8 @@ def _geometry(table, ctx):
             s = sm.plate_surface(*seg, length_x_m=lx, length_y_m=ly, top_z_m=table["plate_top_z_m"])
         return s.vertices, s.triangles
     if table["geo"] is not None:
-        from .. import meshing
-        from ..errors import InputError
+        from ... import meshing
+        from ...errors import InputError
         try:
             mesh = meshing.load_mesh(table["geo"], table["element_size_m"])
         except InputError as e:

@@ -9,9 +9,10 @@ largest remaining part stays) and ``nowear`` (faces particles may touch but cann
 debris is booked as unwearable)."""
 import numpy as np
 
-from ..errors import InputError, Raw
-from ..schema import ABSENT, REQUIRED, Field, FilePath, Integer, Number, String
-from .base import key_knob, wall_type
+from ...errors import InputError, Raw
+from ...schema import ABSENT, REQUIRED, Field, FilePath, Integer, Number, String
+from ..base import key_knob, wall_type
+from .guard import TetGuard
 
 MODES = ("remove", "collapse")
 
@@ -36,9 +37,10 @@ MODES = ("remove", "collapse")
               "contact-surface grid cell size (0: chosen from the triangle sizes)"),
     ],
     knobs=lambda wt: {name: key_knob(wt.field(name)) for name in ("element_size_m", "update_interval_steps", "mode")},
+    guard=TetGuard,
 )
 def build(table, ctx):
-    from .. import meshing
+    from ... import meshing
     c = ctx.core
     path = table["geo"]
     try:
