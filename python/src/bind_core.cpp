@@ -10,6 +10,7 @@
 
 #include <stdexcept>
 
+#include "bind_stats.h"
 #include "bind_util.h"
 #include "core/contact_limits.h"
 #include "core/half_space_wall.h"
@@ -90,6 +91,14 @@ void bind_contact_limits(nb::module_& m) {
 }  // namespace
 
 void bind_core(nb::module_& m) {
+  using SS = StepStats;
+  twpy::bind_stats(m, "StepStats", "statistics of the simulation after the last step",
+      TWPY_STATS_FIELD(SS, time), TWPY_STATS_FIELD(SS, step), TWPY_STATS_FIELD(SS, particles),
+      TWPY_STATS_FIELD(SS, kinetic_energy), TWPY_STATS_FIELD(SS, potential_energy),
+      TWPY_STATS_FIELD(SS, elastic_energy), TWPY_STATS_FIELD(SS, particle_contacts),
+      TWPY_STATS_FIELD(SS, wall_contacts), TWPY_STATS_FIELD(SS, total_debris_m3),
+      TWPY_STATS_FIELD(SS, deleted_particles));
+
   nb::enum_<NormalModel>(m, "NormalModel")
       .value("linear", NormalModel::LinearSpringDashpot)
       .value("hertz_mindlin", NormalModel::HertzMindlin);
@@ -278,10 +287,7 @@ void bind_core(nb::module_& m) {
       .def_prop_ro("neighbor_builds", &Simulation::neighbors_builds)
       .def("collision_time_for", &Simulation::collision_time_for, "radius"_a, "density"_a)
       .def("wall_force", [](const Simulation& s, int w) { return arr(s.wall_force(w)); }, "wall"_a)
-      .def("stats", [](const Simulation& s) {
-        const StepStats st = s.stats();
-        return twpy::make_dict({{"time_s", nb::cast(st.time)}, {"step", nb::cast(st.step)}, {"particles", nb::cast(st.particles)}, {"kinetic_energy_j", nb::cast(st.kinetic_energy)}, {"potential_energy_j", nb::cast(st.potential_energy)}, {"elastic_energy_j", nb::cast(st.elastic_energy)}, {"particle_contacts", nb::cast(st.particle_contacts)}, {"wall_contacts", nb::cast(st.wall_contacts)}, {"total_debris_m3", nb::cast(st.total_debris_m3)}, {"deleted_particles", nb::cast(st.deleted_particles)}});
-      })
+      .def("stats", &Simulation::stats, "the step's statistics (StepStats; tetwear.output names its stats.csv columns)")
       .def("wall_contacts", [](const Simulation& s) {
         const auto& r = s.wall_contacts();
         std::vector<int64_t> wall, feature, pid;

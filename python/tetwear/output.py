@@ -177,20 +177,21 @@ def write_section(path, wall, point, normal, time_s: float):
 
 # --- statistics -----------------------------------------------------------------------------------
 
-# Engine stats keys -> CSV column names (units in the names); the order of the leading columns.
-_RENAME = {"time": "time_s", "kinetic_energy": "kinetic_energy_j", "potential_energy": "potential_energy_j"}
-_LEADING = ["time_s", "step", "particles", "kinetic_energy_j", "potential_energy_j", "particle_contacts",
-            "wall_contacts", "total_debris_m3"]
+# The leading stats.csv columns from the engine's StepStats, in column order: (column, field). Units
+# are in the column names; this is the one place where they differ from the field names.
+_GLOBAL_COLUMNS = [("time_s", "time"), ("step", "step"), ("particles", "particles"),
+                   ("kinetic_energy_j", "kinetic_energy"), ("potential_energy_j", "potential_energy"),
+                   ("particle_contacts", "particle_contacts"), ("wall_contacts", "wall_contacts"),
+                   ("total_debris_m3", "total_debris_m3"), ("deleted_particles", "deleted_particles"),
+                   ("elastic_energy_j", "elastic_energy")]
 
 
 def global_stats(sim) -> dict:
-    raw = dict(sim.stats())
-    out = {_RENAME.get(k, k): v for k, v in raw.items()}
+    s = sim.stats()
+    out = {col: getattr(s, field) for col, field in _GLOBAL_COLUMNS}
     out["time_s"] = float(sim.time)
     out["step"] = int(sim.step_count)
-    ordered = {k: out[k] for k in _LEADING if k in out}
-    ordered.update({k: out[k] for k in sorted(out) if k not in ordered})
-    return ordered
+    return out
 
 
 # The removed-volume column of every wearable wall (unprefixed or wall<i>_...): what compare,

@@ -170,18 +170,18 @@ def on_screen_mask(position) -> np.ndarray:
 def flow_measures(model) -> dict:
     """Particles on the screen and in total, discharged (deleted) so far, wall contacts."""
     sim = model.sim
-    s = dict(sim.stats())
+    s = sim.stats()
     pos = np.asarray(sim.particles.position)
-    return {"time_s": float(sim.time), "particles": int(s["particles"]),
+    return {"time_s": float(sim.time), "particles": int(s.particles),
             "on_screen": int(on_screen_mask(pos).sum()) if len(pos) else 0,
-            "discharged": int(s["deleted_particles"]), "wall_contacts": int(s["wall_contacts"])}
+            "discharged": int(s.deleted_particles), "wall_contacts": int(s.wall_contacts)}
 
 
 def wear_measures(model) -> dict:
     """Removed volume and debris of the bars (sums over walls 0..4); tet walls: debris held by live
     elements; surface walls: debris not yet applied, the solvers' summed |swept - target| and their
     failures so far."""
-    out = {"removed_volume_m3": 0.0, "debris_m3": float(model.sim.stats()["total_debris_m3"]),
+    out = {"removed_volume_m3": 0.0, "debris_m3": float(model.sim.stats().total_debris_m3),
            "held_debris_m3": 0.0, "pending_debris_m3": 0.0, "volume_abs_error_m3": 0.0, "solver_failures": 0}
     for i in BAR_WALLS:
         w = model.walls[i]

@@ -352,7 +352,7 @@ class Monitor:
         flipped = int(np.count_nonzero(np.einsum("ij,ij->i", n, self._normals0[i]) <= 0))
         if flipped:
             updates = max(1, _delta(st, prev, "updates"))
-            contacts = max(1, int(sim.stats()["wall_contacts"]))
+            contacts = max(1, int(sim.stats().wall_contacts))
             q = max(received, 1e-300) / (updates * contacts)
             a_safe = a * min(1.0, self._h_min[i] ** 3 / q)
             raise StabilityError("wear.acceleration", a,

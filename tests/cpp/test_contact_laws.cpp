@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/contact_laws.h"
+#include "core/contact_limits.h"
 #include "core/half_space_wall.h"
 #include "core/simulation.h"
 
@@ -144,4 +145,51 @@ TEST(Friction, TangentialForceCappedAtCoulomb) {
   const Vec3 ft = r.force_i - r.force_i.dot(g.normal) * g.normal;
   EXPECT_NEAR(ft.norm(), 0.3 * r.normal_force, 1e-12 * r.normal_force);
   EXPECT_LT(ft.x(), 0.0);  // opposes sliding
+}
+
+// --- the time-step limits (contact_limits.h) ------------------------------------------------------
+
+TEST(ContactLimits, OneDampedModeGivesTheCentralDifferenceBound) {
+  // Belytschko, Liu & Moran 2000, section 6.2: dt_max = 2 (sqrt(1 + z^2) - z) / w for one damped
+  // mode (w = sqrt(pi^2 + ln^2 e) / tc, z = -ln e / sqrt(pi^2 + ln^2 e)). The bisection stops at
+  // 2^-60 of its bracket and the eigenvalues are good to ~1e-15: 1e-8 relative is ample.
+  for (double e : {1.0, 0.5, 0.1, 0.01}) {
+    ContactParams p;
+    p.collision_time_s = 1e-4;
+    p.restitution = e;
+    const double le = std::log(e), q = std::sqrt(M_PI * M_PI + le * le);
+    const double w = q / 1e-4, z = -le / q;
+    const StabilityLimit lim = stability_limit(p, SphereContact{0.005, 2500.0, false}, 1.0);
+    EXPECT_EQ(lim.spring, LimitingSpring::Normal);
+    EXPECT_NEAR(lim.dt_s, 2.0 / w * (std::sqrt(1 + z * z) - z), 1e-8 * lim.dt_s) << "e = " << e;
+    EXPECT_TRUE(is_stable(p, SphereContact{0.005, 2500.0, false}, 0.999 * lim.dt_s, 1.0));
+    EXPECT_FALSE(is_stable(p, SphereContact{0.005, 2500.0, false}, 1.001 * lim.dt_s, 1.0));
+  }
+}
+
+TEST(ContactLimits, ReplayedCollisionAtAFineStepHasTheSetRestitution) {
+  // At tc/1000 the replay resolves the collision: the rebound is e to the scheme's O(dt) error
+  // (0.2% at tc/1000, as the impacts above); the energy-safe limit of e = 0.5 lies between the
+  // onset failures found by the scan (0.379 tc, tests/python/test_extremes.py checks the engine).
+  ContactParams p;
+  p.collision_time_s = 1e-4;
+  p.restitution = 0.5;
+  const SphereContact c{0.005, 2500.0, false};
+  for (double r : replay_restitution(p, c, 1e-7, 1.0, 4)) EXPECT_NEAR(r, 0.5, 0.002);
+  const double limit = energy_safe_limit(p, c, 1.0);
+  EXPECT_NEAR(limit / 1e-4, 0.379, 0.002);
+  EXPECT_TRUE(energy_safe(p, c, 0.98 * limit, 1.0));
+}
+
+TEST(ContactLimits, HertzCollisionTimeFallsAsTheImpactSpeedToTheMinusOneFifth) {
+  // Johnson 1985, eq. 11.24: tc = 2.87 (m^2 / (R E*^2 v))^(1/5); the overlap grows as v^(4/5).
+  ContactParams p;
+  p.normal_model = NormalModel::HertzMindlin;
+  p.youngs_modulus_pa = 1e7;
+  const double m = 1e-3, r = 0.005;
+  EXPECT_NEAR(collision_time_at(p, m, r, 100.0) / collision_time_at(p, m, r, 1.0), std::pow(100.0, -0.2), 1e-12);
+  EXPECT_NEAR(impact_overlap(p, m, r, 100.0) / impact_overlap(p, m, r, 1.0), std::pow(100.0, 0.8), 1e-12);
+  EXPECT_EQ(p.collision_time(m, r), collision_time_at(p, m, r, p.hertz_reference_speed_m_s));
+  EXPECT_EQ(contact_constants(p).e_star, hertz_effective_modulus(p));
+  EXPECT_EQ(hertz_effective_modulus(p), 1e7 / (2 * (1 - 0.3 * 0.3)));
 }

@@ -189,7 +189,7 @@ def test_resting_sphere_on_a_mesh_floor_carries_its_weight_and_fields_follow_the
     sim.run_until(80 * cp.collision_time_s)
     weight = sim.particles.mass[0] * g
     assert sim.wall_force(0)[2] / -weight == pytest.approx(1.0, abs=1e-9)
-    assert sim.stats()["wall_contacts"] == 1
+    assert sim.stats().wall_contacts == 1
     # Fields: one contact per step on the triangle under the sphere, carrying the weight.
     wall.reset_fields()
     sim.run_steps(100)

@@ -1,6 +1,7 @@
 """Run outputs: .pvd/.vtu series readable by meshio with the right fields, stats.csv columns, wall
 sections, and the atomic-write helpers."""
 import xml.etree.ElementTree as ET
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -65,8 +66,10 @@ class FakeSim:
     time = 0.5
     step_count = 10
 
-    def stats(self):
-        return {"time_s": 0.5, "step": 10, "particles": 3, "kinetic_energy_j": 1.0, "total_debris_m3": 2e-9}
+    def stats(self):   # the engine's StepStats fields
+        return SimpleNamespace(time=0.5, step=10, particles=3, kinetic_energy=1.0, potential_energy=0.0,
+                               elastic_energy=0.0, particle_contacts=0, wall_contacts=0, total_debris_m3=2e-9,
+                               deleted_particles=0)
 
 
 class FakeWall:
@@ -85,7 +88,9 @@ class FakeModel:
 
 def test_wall_stats_columns_are_prefixed_only_when_needed():
     one = stats_row(FakeModel([object(), FakeWall({"removed_volume_m3": 1e-9, "holes": 0})]))
-    assert list(one)[:3] == ["time_s", "step", "particles"]
+    assert list(one)[:10] == ["time_s", "step", "particles", "kinetic_energy_j", "potential_energy_j",
+                              "particle_contacts", "wall_contacts", "total_debris_m3", "deleted_particles",
+                              "elastic_energy_j"]
     assert one["removed_volume_m3"] == 1e-9 and one["holes"] == 0
     clash = stats_row(FakeModel([FakeWall({"total_debris_m3": 1e-9})]))
     assert clash["wall0_total_debris_m3"] == 1e-9 and clash["total_debris_m3"] == 2e-9

@@ -38,6 +38,13 @@ def test_minimal_scene_fills_defaults():
     assert s.end_step() == round(0.1 / (1e-4 / 50))
 
 
+def test_the_documented_default_time_step_is_the_engines():
+    # One default (core/contact_params.h kDefaultDtFraction); the scene reference quotes it.
+    from tetwear import _core
+    assert _core.DEFAULT_DT_FRACTION == 1.0 / 50.0
+    assert f"default 1/{1.0 / _core.DEFAULT_DT_FRACTION:g}" in reference_markdown()
+
+
 def test_unknown_key_names_file_key_and_suggests():
     d = minimal()
     d["walls"].append({"type": "plane", "nomral": [0, 0, 1]})

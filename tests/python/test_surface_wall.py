@@ -84,7 +84,7 @@ def sliding_sphere(solver):
     W = sim.particles.mass[0] * 9.81
     law = c.ArchardWear(coefficient=1e-4, hardness_pa=1e3, acceleration=1.0)
     sim.set_wear_law(law)
-    t0, d0 = sim.time, sim.stats()["total_debris_m3"]
+    t0, d0 = sim.time, sim.stats().total_debris_m3
     sim.run_until(0.12)
     assert d0 == 0.0
     return sim, wall, W, speed, sim.time - t0, law
@@ -93,7 +93,7 @@ def sliding_sphere(solver):
 def test_sliding_sphere_exact_removes_aKWvt_over_H():
     sim, wall, W, v, t, law = sliding_sphere("exact")
     expected = law.acceleration * law.coefficient * W * v * t / law.hardness_pa   # a K W v t / H
-    debris = sim.stats()["total_debris_m3"]
+    debris = sim.stats().total_debris_m3
     s = wall.stats()
     # The engine's debris against the analytic value: the settled sphere's normal force is m g to
     # the residual of a damped oscillation after 40 collision times (restitution 0.1), and the
@@ -113,7 +113,7 @@ def test_sliding_sphere_exact_removes_aKWvt_over_H():
 def test_sliding_sphere_thesis_error_is_reported():
     sim, wall, W, v, t, law = sliding_sphere("thesis")
     s = wall.stats()
-    debris = sim.stats()["total_debris_m3"]
+    debris = sim.stats().total_debris_m3
     rel = abs(s.swept_applied_m3 - debris) / debris
     print(f"thesis solver, sliding sphere: relative volume error {rel:.3g}, max per update "
           f"{s.max_relative_error:.3g}, failures {s.solver_failures} of {s.updates} updates")

@@ -197,7 +197,7 @@ def test_fresh_faces_do_not_kick(cubes, radius):
 
     def energy():
         st = sim.stats()
-        return st["kinetic_energy_j"] + m * G * sim.particles.position[0][2] + st["elastic_energy_j"]
+        return st.kinetic_energy + m * G * sim.particles.position[0][2] + st.elastic_energy
 
     sim.run_steps(2000)                     # come to rest
     z0, e0 = sim.particles.position[0][2], energy()

@@ -111,7 +111,7 @@ def run(args) -> int:
     same = {name: bool(np.array_equal(np.asarray(sims[name].particles.position), x0)) for name in FREE}
 
     figures = {"particles": len(sims["plain"].particles), "threads": args.threads, "steps_per_block": args.steps,
-               "repeats": args.repeats, "contacts_per_particle": 2.0 * sims["plain"].stats()["particle_contacts"]
+               "repeats": args.repeats, "contacts_per_particle": 2.0 * sims["plain"].stats().particle_contacts
                / len(sims["plain"].particles)}
     for name in CASES:
         figures[f"ms_per_step_{name}"] = ms[name]

@@ -79,7 +79,7 @@ def run(args) -> int:
         "particles": len(sims["plane"].particles),
         "threads": args.threads,
         "steps_per_block": args.steps,
-        "wall_contacts_plane": int(sims["plane"].stats()["wall_contacts"]),  # floor and side walls
+        "wall_contacts_plane": int(sims["plane"].stats().wall_contacts),  # floor and side walls
     }
     for name, ntri, build_s in cases:
         figures[f"ms_per_step_{name}"] = ms[name]

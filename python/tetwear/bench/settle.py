@@ -80,7 +80,7 @@ def run(args) -> int:
         raise SystemExit("bench settle: --vs-threads: expected M >= 1 (or 0 for none)")
     sim, _ = build_settle_scene(args.particles, args.threads)
     sim.run_until(args.settle_time)
-    contacts = sim.stats()["particle_contacts"]
+    contacts = sim.stats().particle_contacts
     n = len(sim.particles)
     counts = [args.threads] + ([args.vs_threads] if args.vs_threads else [])
     best = {t: float("inf") for t in counts}

@@ -102,7 +102,7 @@ def run(args) -> int:
         off, thesis, fast = (3 * k + j for j in range(3))
         wall = configs[off][3]
         ms = [1e3 * best[i] / args.steps for i in (off, thesis, fast)]
-        contacts = configs[off][2].stats()["wall_contacts"]
+        contacts = configs[off][2].stats().wall_contacts
         overhead = ms[1] / ms[0] - 1.0
         # The wall times its own updates (cascade, fragments, holes, surface): per removed element.
         per_element_us = 1e6 * update_s[fast] / removed_total[fast] if removed_total[fast] else float("nan")

@@ -305,10 +305,10 @@ class _Checks:
         self.model = model
         self.case = case
         s = model.sim.stats()
-        self.e0 = s["kinetic_energy_j"] + s["potential_energy_j"] + s["elastic_energy_j"]
-        self.ke0 = s["kinetic_energy_j"]
-        self.pe_min = s["potential_energy_j"]
-        self.pe0 = s["potential_energy_j"]
+        self.e0 = s.kinetic_energy + s.potential_energy + s.elastic_energy
+        self.ke0 = s.kinetic_energy
+        self.pe_min = s.potential_energy
+        self.pe0 = s.potential_energy
         self.max_gain = 0.0
         self.max_ratio = 0.0
         self.max_per_update = 0
@@ -326,8 +326,8 @@ class _Checks:
             return "non-finite particle state"
         self.max_speed = max(self.max_speed, float(np.linalg.norm(v, axis=1).max(initial=0.0)))
         s = sim.stats()
-        e = s["kinetic_energy_j"] + s["potential_energy_j"] + s["elastic_energy_j"]
-        self.pe_min = min(self.pe_min, s["potential_energy_j"])
+        e = s.kinetic_energy + s.potential_energy + s.elastic_energy
+        self.pe_min = min(self.pe_min, s.potential_energy)
         in_play = self.ke0 + max(0.0, self.pe0 - self.pe_min)
         gain = e - self.e0
         self.max_gain = max(self.max_gain, gain / in_play if in_play > 0 else 0.0)

@@ -38,7 +38,7 @@ def _run(label, model, snap, duration_s, sample_s, overrides, log):
     m = sc.start_from(sc.load_scene(model, overrides), snap)
     dt = float(m.sim.dt)
     total, every = int(round(duration_s / dt)), max(1, int(round(sample_s / dt)))
-    d0 = m.sim.stats()["deleted_particles"]
+    d0 = m.sim.stats().deleted_particles
     rows = []
 
     def sample():

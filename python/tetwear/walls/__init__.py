@@ -18,7 +18,8 @@ Adding a wall type (the "tet" and "surface" owners): write ``walls/<name>.py`` w
 
 and add its name to the import line at the bottom. Import ``_core`` only inside the builder, so
 validation works without the extension. Optional methods on the bound wall that the run uses:
-``stats() -> dict`` (columns of stats.csv), ``volume() -> (points #N x 3, cells #M x 4[, {name:
+``stats()`` (typed stats, whose stats.csv columns tetwear.output.wall_columns names; a mapping
+is taken as the columns themselves), ``volume() -> (points #N x 3, cells #M x 4[, {name:
 per-cell values}])`` (a wall<i>_volume series), ``events() -> list[str]`` (new lines for run.log).
 
 Not yet registered (their modules do not exist yet): "tet" (walls/tet.py, tetwall engineer) and
