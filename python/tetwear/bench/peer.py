@@ -145,7 +145,7 @@ def bed_figures_tetwear(sim) -> dict:
     m = np.asarray(p.mass)
     return {"mean_z_m": float(z.mean()), "top_z_m": float(z.max()),
             "kinetic_energy_j": float(0.5 * (m * (v * v).sum(axis=1)).sum()),
-            "contacts": int(sim.stats()["particle_contacts"]), "spheres": int(len(z))}
+            "contacts": int(sim.stats().particle_contacts), "spheres": int(len(z))}
 
 
 def run_tetwear(scene_file: Path, threads: int, settle: int, steps: int) -> dict:

@@ -23,8 +23,10 @@ Adding a wall type: write ``walls/<name>.py`` (or a package) with
 
 and add its name to the import line at the bottom. Import ``_core`` only inside the builder, so
 validation works without the extension. Optional methods on the bound wall that the run uses:
-``stats()`` (typed statistics: the columns of stats.csv), ``volume() -> (points #N x 3, cells #M x
-4[, {name: per-cell values}])`` (a wall<i>_volume series), ``events()`` (new lines for run.log).
+``stats()`` (typed stats, whose stats.csv columns tetwear.output.wall_columns names; a mapping
+is taken as the columns themselves), ``volume() -> (points #N x 3, cells #M x 4[, {name:
+per-cell values}])`` (a wall<i>_volume series), ``events() -> list[str]`` (new lines for run.log).
+
 docs/architecture.md walks through the engine side.
 """
 from .base import WALL_BUILDERS, BuildContext, WallType, wall_type  # noqa: F401

@@ -47,7 +47,7 @@ class SurfaceGuard:
         flipped = int(w.turned_over_triangles())
         if flipped:
             updates = max(1, st.updates - prev.updates)
-            contacts = max(1, int(sim.stats()["wall_contacts"]))
+            contacts = max(1, int(sim.stats().wall_contacts))
             q = max(received, 1e-300) / (updates * contacts)
             a_safe = a * min(1.0, self.h_min ** 3 / q)
             raise StabilityError("wear.acceleration", a,
