@@ -53,7 +53,7 @@ def state_digest(model) -> str:
 
 
 def run_case(name, scene_file, overrides, steps, checkpoints, threads) -> list[str]:
-    from tetwear.scene import Scene
+    from tetwear.model.scene import Scene
     scene = Scene.from_toml(ROOT / scene_file)
     if overrides:
         scene = scene.with_overrides(overrides)

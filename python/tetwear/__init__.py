@@ -12,14 +12,14 @@ import importlib as _importlib
 
 # Names served lazily: attribute -> (module, attribute or None for the module itself).
 _LAZY = {
-    "Scene": ("tetwear.scene", "Scene"),
-    "Run": ("tetwear.runner", "Run"),
+    "Scene": ("tetwear.model.scene", "Scene"),
+    "Run": ("tetwear.run.runner", "Run"),
     "TetwearError": ("tetwear.errors", "TetwearError"),
     "SceneError": ("tetwear.errors", "SceneError"),
     "InputError": ("tetwear.errors", "InputError"),
 }
-_SUBMODULES = {"errors", "scene", "scene_schema", "runner", "output", "checkpoint", "progress",
-               "cli", "walls", "commands", "bench", "meshing", "surface_meshes", "plots"}
+# The layers, bottom to top (docs/architecture.md): model, run, post, experiments, cli.
+_SUBMODULES = {"errors", "fsutil", "model", "run", "post", "experiments", "cli"}
 
 
 def __getattr__(name):

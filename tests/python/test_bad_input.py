@@ -64,7 +64,7 @@ def test_the_element_limit_is_the_users_to_set(tmp_path):
 
 
 def test_long_meshing_shows_that_it_is_going():
-    from tetwear import meshing
+    from tetwear.model import meshing
     stream = io.StringIO()
     mesh = meshing.mesh_geo(PLATE, 0.0015, progress_stream=stream, progress_after_s=0.0)
     assert mesh.tets.shape[0] > 5000
@@ -91,7 +91,7 @@ def test_an_output_interval_below_the_time_step_warns_once_with_the_interval_use
 
 
 def test_a_misspelt_attribute_of_a_built_scene_names_what_there_is(tmp_path):
-    from tetwear.scene import Scene
+    from tetwear.model.scene import Scene
     (tmp_path / "s.toml").write_text(GOOD)
     model = Scene.from_toml(tmp_path / "s.toml").build()
     assert model.sim.time == 0.0 and model.step_count == 0      # forwarded to the engine

@@ -19,7 +19,7 @@ import pytest
 
 pytest.importorskip("tetwear._core")
 
-from tetwear.bench import peer  # noqa: E402
+from tetwear.experiments.bench import peer  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 SPHERES, SETTLE, STEPS = 300, 300, 60

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from tetwear.checkpoint import read_checkpoint, write_checkpoint
+from tetwear.run.checkpoint import read_checkpoint, write_checkpoint
 from tetwear.errors import InputError
 
 
@@ -134,14 +134,14 @@ def scene_file(tmp_path_factory):
 @pytest.fixture(scope="module")
 def straight(scene_file, tmp_path_factory):
     pytest.importorskip("tetwear._core")
-    from tetwear.runner import Run
+    from tetwear.run.runner import Run
     out = tmp_path_factory.mktemp("straight")
     model = Run(scene_file, out, quiet=True).run()
     return out, particle_state(model.sim), int(model.sim.step_count)
 
 
 def test_stop_and_resume_is_bit_exact(scene_file, straight, tmp_path):
-    from tetwear.runner import Run
+    from tetwear.run.runner import Run
     ref_out, ref, ref_steps = straight
     out = tmp_path / "out"
     # stop between outputs and off the checkpoint grid: the final checkpoint and the provisional
@@ -186,8 +186,8 @@ def test_killed_run_resumes_bit_exact(scene_file, straight, tmp_path):
 
 
 def test_resume_refuses_another_scene(scene_file, straight, tmp_path):
-    from tetwear.runner import Run
-    from tetwear.scene import Scene
+    from tetwear.run.runner import Run
+    from tetwear.model.scene import Scene
     ref_out = straight[0]
     other = Scene.from_toml(scene_file).with_overrides({"contact.restitution": 0.6})
     with pytest.raises(InputError) as e:

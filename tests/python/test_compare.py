@@ -9,9 +9,9 @@ import pytest
 
 pytest.importorskip("tetwear._core")
 
-from tetwear import knobs  # noqa: E402
+from tetwear.experiments import knobs  # noqa: E402
 from tetwear.cli import main  # noqa: E402
-from tetwear.compare import prepare  # noqa: E402
+from tetwear.experiments.compare import prepare  # noqa: E402
 from tetwear.errors import SceneError  # noqa: E402
 
 # A 0.1 x 0.1 x 0.01 m plate meshed at 0.02 m (a few hundred tetrahedra), anchored underneath.

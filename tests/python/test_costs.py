@@ -42,7 +42,7 @@ def test_bench_wear_floor_is_the_kuhn_plate_it_says(capsys):
 
     import numpy as np
 
-    from tetwear.bench.wear import PLATE_THICKNESS_M, kuhn_plate
+    from tetwear.experiments.bench.wear import PLATE_THICKNESS_M, kuhn_plate
     from tetwear.cli import main
     nodes, tets, bottom = kuhn_plate(0.0, 0.1, 0.01, PLATE_THICKNESS_M)
     assert tets.shape == (6 * 10 * 10 * 2, 4) and nodes.shape == (11 * 11 * 3, 3)

@@ -9,16 +9,16 @@ import pytest
 
 c = pytest.importorskip("tetwear._core")
 
-from tetwear import contact_limits as cl  # noqa: E402
+from tetwear.model import contact_limits as cl  # noqa: E402
 from tetwear.cli import main  # noqa: E402
 from tetwear.errors import StabilityError  # noqa: E402
-from tetwear.scene import Scene  # noqa: E402
-from tetwear.scene_schema import CONTACT  # noqa: E402
-from tetwear.schema import Where  # noqa: E402
-from tetwear.stability import Monitor  # noqa: E402
-from tetwear.studies import extreme_meshes as em  # noqa: E402
-from tetwear.studies import extremes as ex  # noqa: E402
-from tetwear.studies.extremes_table import render  # noqa: E402
+from tetwear.model.scene import Scene  # noqa: E402
+from tetwear.model.scene_schema import CONTACT  # noqa: E402
+from tetwear.model.schema import Where  # noqa: E402
+from tetwear.model.stability import Monitor  # noqa: E402
+from tetwear.experiments.studies import extreme_meshes as em  # noqa: E402
+from tetwear.experiments.studies import extremes as ex  # noqa: E402
+from tetwear.experiments.studies.extremes_table import render  # noqa: E402
 
 pytestmark = pytest.mark.extremes
 
@@ -65,7 +65,7 @@ def test_slivers_are_what_the_case_says(tmp_path):
     assert em.min_dihedral_deg(nodes, tets) == pytest.approx(45.0)   # Kuhn tets: 45..90 degrees
     moved, t = em.with_sliver(nodes, tets)
     assert em.min_dihedral_deg(moved, tets[[t]]) < 1.0
-    from tetwear import tet_kernels as tk
+    from tetwear.model import tet_kernels as tk
     assert np.all(tk.signed_volumes(moved, tets) > 0)
 
 
@@ -212,7 +212,7 @@ def test_declared_time_step_names_dt_s_when_the_scene_sets_it():
 def test_runtime_stop_keeps_the_outputs_written_before_it(tmp_path, capsys):
     # A thesis-solver sheet folds at a = 1e6: the runner stops at the first check after it, with
     # the reason in run.log, and every row already in stats.csv is finite.
-    from tetwear.runner import Run
+    from tetwear.run.runner import Run
     raw = ex._accel_surface(1e6, "thesis")(tmp_path)
     raw["simulation"]["end_time_s"] = 0.004
     raw["output"]["interval_s"] = 2e-4

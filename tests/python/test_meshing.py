@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tetwear import meshing
-from tetwear import tet_kernels as tk
-from tetwear.commands import COMMAND_MODULES, mesh_cmd
+from tetwear.model import meshing
+from tetwear.model import tet_kernels as tk
+from tetwear.cli.commands import COMMAND_MODULES, mesh_cmd
 from tetwear.errors import InputError
-from tetwear.mesh_quality import quality_report, validate_tets
-from tetwear.surface_meshes import grizzly_bar_surface, plate_surface, tet_boundary_surface
+from tetwear.model.mesh_quality import quality_report, validate_tets
+from tetwear.model.surface_meshes import grizzly_bar_surface, plate_surface, tet_boundary_surface
 
 ROOT = Path(__file__).resolve().parents[2]
 MESHES = ROOT / "meshes"
@@ -502,7 +502,7 @@ def _parse(argv):
 
 
 def test_mesh_command_table_json_and_output(tmp_path, capsys):
-    assert "tetwear.commands.mesh_cmd" in COMMAND_MODULES
+    assert "tetwear.cli.commands.mesh_cmd" in COMMAND_MODULES
     out = tmp_path / "bar.msh"
     args = _parse(["mesh", str(SHIPPED["grizzly_bar"][0]), "--size", "0.012", "-o", str(out), "--json"])
     assert args.func(args) == 0

@@ -6,8 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from tetwear.output import (StatsTable, cut_surface, read_pvd, remove_outputs, stats_row, write_pvd,
-                            write_vtu)
+from tetwear.run.output import StatsTable, cut_surface, read_pvd, remove_outputs, stats_row, write_pvd, write_vtu
 
 
 def cube_surface():
@@ -128,8 +127,8 @@ RUN_SCENE = {
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):
     pytest.importorskip("tetwear._core")
-    from tetwear.runner import Run
-    from tetwear.scene import Scene
+    from tetwear.run.runner import Run
+    from tetwear.model.scene import Scene
     out = tmp_path_factory.mktemp("run")
     run = Run(Scene.from_dict(RUN_SCENE), out, quiet=True)
     model = run.run()

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from tetwear.errors import InputError, SceneError
-from tetwear.scene import Scene, lattice_positions
-from tetwear.scene_schema import CONTACT, SCENE, reference_markdown
+from tetwear.model.scene import Scene, lattice_positions
+from tetwear.model.scene_schema import CONTACT, SCENE, reference_markdown
 
 
 def minimal(**extra):
@@ -169,7 +169,7 @@ def test_paths_are_relative_to_the_scene_file(tmp_path, monkeypatch):
     monkeypatch.chdir(elsewhere)
     s = Scene.from_toml("../scene.toml")
     assert s.walls[0]["file"] == (tmp_path / "data" / "tri.stl").resolve()
-    from tetwear.scene import _list_spheres
+    from tetwear.model.scene import _list_spheres
     spheres, vel = _list_spheres(s.particles[0], s, 0)
     assert spheres.tolist() == [[0.1, 0.2, 0.3, 0.01], [0.5, 0.5, 0.5, 0.02]] and vel is None
     (tmp_path / "scene.toml").write_text(SCENE_WITH_FILES.replace("tri.stl", "nope.stl"))
@@ -183,7 +183,7 @@ def test_bad_sphere_file_names_the_line(tmp_path):
     s = Scene.from_dict({"simulation": {"end_time_s": 1},
                          "particles": [{"type": "list", "file": "s.csv", "density_kg_m3": 1.0}]},
                         base_dir=tmp_path)
-    from tetwear.scene import _list_spheres
+    from tetwear.model.scene import _list_spheres
     with pytest.raises(SceneError) as e:
         _list_spheres(s.particles[0], s, 0)
     assert e.value.key == "particles[0].file" and "line 2" in str(e.value)
@@ -310,7 +310,7 @@ def test_tilted_mesh_wall_keeps_its_rotation_in_its_pose(core):
     axis = [0.0, 1.0, 0.0]
     quad = np.array([[-0.2, -0.1, 0.012], [0.2, -0.1, 0.012], [0.2, 0.1, 0.012], [-0.2, 0.1, 0.012]])
     tris = [[0, 1, 2], [0, 2, 3]]
-    from tetwear.walls.base import rotation_matrix
+    from tetwear.model.walls.base import rotation_matrix
     R = rotation_matrix(axis, angle)
     T, C = np.array([0.0, 0.04, 0.5]), np.array([0.1, 0.0, 0.3])
     placed_quad = C + (quad - C) @ R.T + T
@@ -347,8 +347,8 @@ def test_hertz_time_step_is_the_engines_default(core):
 
 
 def test_placement_ignored_by_a_builder_is_an_error(core, monkeypatch):
-    from tetwear.walls import WALL_BUILDERS
-    from tetwear.walls.base import WallType
+    from tetwear.model.walls import WALL_BUILDERS
+    from tetwear.model.walls.base import WallType
     monkeypatch.setitem(WALL_BUILDERS, "fixed_plane",
                         WallType("fixed_plane", [], lambda t, ctx: ctx.core.HalfSpaceWall([((0, 0, 1), 0.0)])))
     d = minimal()

@@ -10,10 +10,11 @@ import pytest
 
 c = pytest.importorskip("tetwear._core")
 
-from tetwear import plots, screen_case as sc  # noqa: E402
+from tetwear.post import plots
+from tetwear.experiments import screen_case as sc  # noqa: E402
 from tetwear.cli import main  # noqa: E402
-from tetwear.runner import Run  # noqa: E402
-from tetwear.scene import Scene  # noqa: E402
+from tetwear.run.runner import Run  # noqa: E402
+from tetwear.model.scene import Scene  # noqa: E402
 
 S15, C15 = math.sin(math.radians(15)), math.cos(math.radians(15))
 BAR_NORMAL = np.array([S15, 0.0, C15])     # the bars' up direction after the 15 deg tilt
@@ -209,7 +210,7 @@ def test_debris_divided_by_aK_is_one_curve_while_wear_is_small(tmp_path):
     # The removed volume is the thesis solver's: at ~1e-17 m^3 per update, 0.5 m from the origin,
     # it stops at its rescaling limit every update (the rounding regime of `tetwear study
     # convergence`) and misses the debris by its reported summed error.
-    from tetwear.studies import wear_coefficient as wc
+    from tetwear.experiments.studies import wear_coefficient as wc
     snap = sc.Snapshot(0.2, np.asarray(few_spheres())[:, :3], np.zeros((4, 3)), np.zeros((4, 3)),
                        np.asarray(few_spheres())[:, 3], 1.0)
     snap.save(tmp_path / "loaded_screen.npz")
@@ -234,7 +235,7 @@ def test_debris_divided_by_aK_is_one_curve_while_wear_is_small(tmp_path):
 
 
 def test_agreement_study_books_the_tet_walls_held_debris_within_its_resolution(tmp_path):
-    from tetwear.studies import screen_agreement as sa
+    from tetwear.experiments.studies import screen_agreement as sa
     snap = sc.Snapshot(0.2, np.asarray(few_spheres())[:, :3], np.zeros((4, 3)), np.zeros((4, 3)),
                        np.asarray(few_spheres())[:, 3], 1.0)
     snap.save(tmp_path / "loaded_screen.npz")
@@ -273,7 +274,7 @@ def test_snapshot_time_must_be_whole_vibration_periods():
 
 
 def test_bench_configurations_are_valid_scenes():
-    from tetwear.bench import screen as bs
+    from tetwear.experiments.bench import screen as bs
     labels = [cfg["label"] for cfg in bs.configurations(["surface", "tet"])]
     assert labels == ["surface_wear_off", "surface_wear_on", "tet_wear_off", "tet_wear_on",
                       "surface90_wear_on", "surface360_wear_on", "surface_exact_wear_on"]
@@ -284,7 +285,7 @@ def test_bench_configurations_are_valid_scenes():
 
 
 def test_bench_update_intervals_are_the_surface_walls():
-    from tetwear.bench import screen as bs
+    from tetwear.experiments.bench import screen as bs
     cfgs = {cfg["label"]: cfg for cfg in bs.configurations(["surface"], [1, 5])}
     assert "surface_every5_wear_on" in cfgs and "surface_every1_wear_on" not in cfgs
     scene = sc.load_scene("surface", bs.overrides(cfgs["surface_every5_wear_on"]))

@@ -9,8 +9,8 @@ import pytest
 c = pytest.importorskip("tetwear._core")
 
 from tetwear.errors import SceneError  # noqa: E402
-from tetwear.output import wall_columns  # noqa: E402
-from tetwear.scene import Scene  # noqa: E402
+from tetwear.run.output import wall_columns  # noqa: E402
+from tetwear.model.scene import Scene  # noqa: E402
 
 
 def plate(nx, ny, lx, ly, z=0.0):
@@ -248,7 +248,7 @@ def test_degenerate_inline_triangle_is_a_scene_error():
 
 
 def test_convergence_study_tables(tmp_path):
-    from tetwear.studies import convergence
+    from tetwear.experiments.studies import convergence
     res = convergence.run(tmp_path, factors=np.logspace(-3, 0, 7), seeds=(1,), n=6, cap=200,
                           rounding_debris=(1e-16, 1e-10), plot=False)   # the PNG: test_study_command
     assert (tmp_path / "convergence.csv").is_file() and (tmp_path / "rounding.csv").is_file()

@@ -12,7 +12,7 @@ import pytest
 
 from tetwear.cli import main
 from tetwear.errors import SceneError
-from tetwear.sweep import load_sweep, run_label, run_sweep
+from tetwear.experiments.sweep import load_sweep, run_label, run_sweep
 
 BASE = """\
 name = "tiny"

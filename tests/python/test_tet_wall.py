@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from tetwear import _core as c
-from tetwear import tet_kernels as tk
+from tetwear.model import tet_kernels as tk
 from tetwear.errors import SceneError
-from tetwear.output import wall_columns
-from tetwear.scene import Scene
+from tetwear.run.output import wall_columns
+from tetwear.model.scene import Scene
 
 REPO = Path(__file__).resolve().parents[2]
 G = 9.81
@@ -68,7 +68,7 @@ def assert_balanced(w, rel=1e-12):
 # --- construction --------------------------------------------------------------------------------
 
 def test_wall_from_the_thin_plate_geo():
-    from tetwear import meshing
+    from tetwear.model import meshing
     mesh = meshing.load_mesh(REPO / "meshes" / "thin_plate.geo", 0.005)
     w = c.TetWall(mesh.nodes, mesh.tets, mesh.anchor_faces, mesh.nowear_faces)
     s = w.stats()

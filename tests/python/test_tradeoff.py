@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from tetwear.cli import main
-from tetwear.profiles import depth_profile, grid_for, profile_frame
-from tetwear.tradeoff import choose_reference, load_results, pareto_front, tradeoff
+from tetwear.post.profiles import depth_profile, grid_for, profile_frame
+from tetwear.experiments.tradeoff import choose_reference, load_results, pareto_front, tradeoff
 
 STATIC = {"law": "none", "direction": [1, 0, 0], "amplitude_m": 0.0, "frequency_hz": 0.0, "speed_m_s": 0.0,
           "return_phase_rad": 0.6, "centre_m": [0, 0, 0], "axis": [0, 0, 1], "angular_speed_rad_s": 0.0,

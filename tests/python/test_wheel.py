@@ -23,7 +23,7 @@ def test_wheel_builds_installs_and_runs(tmp_path):
     assert len(wheels) == 1
     names = zipfile.ZipFile(wheels[0]).namelist()
     assert any(n.startswith("tetwear/_core.") and n.endswith(".so") for n in names)
-    for member in ("tetwear/cli.py", "tetwear/scenes/demo.toml", "tetwear/scenes/demo_plate.geo"):
+    for member in ("tetwear/cli/__init__.py", "tetwear/model/scene.py", "tetwear/scenes/demo.toml", "tetwear/scenes/demo_plate.geo"):
         assert member in names, member
     assert any(n.endswith("entry_points.txt") for n in names)
 

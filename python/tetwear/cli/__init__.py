@@ -1,0 +1,49 @@
+"""The `tetwear` command. Sub-commands come from the modules listed in
+tetwear.commands.COMMAND_MODULES; each exposes add_parser(subparsers) and sets `func`, a handler
+args -> exit status. Errors a user can fix (TetwearError) print one line on stderr and exit 2."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+# numpy's OpenBLAS keeps a pool of threads that spin for a while after every call; the command's
+# arrays are small, and on a machine with few cores those threads take cycles and cache from the
+# engine's own (OpenMP) threads. Set before numpy is first imported; an explicit setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from tetwear import __version__
+from tetwear.errors import TetwearError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from tetwear.cli.commands import COMMAND_MODULES
+    parser = argparse.ArgumentParser(
+        prog="tetwear", description="DEM simulation of granular flow wearing tetrahedral walls away.")
+    parser.add_argument("--version", action="version", version=f"tetwear {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:          # --help (0) or a usage error (2)
+        return int(e.code or 0)
+    func = getattr(args, "func", None)
+    if func is None:
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(func(args) or 0)
+    except TetwearError as e:
+        print(f"tetwear: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("tetwear: interrupted", file=sys.stderr)
+        return 130
+

@@ -1,0 +1,131 @@
+"""`tetwear bench wear`: the cost of wear on the tetrahedral wall, wear off and on in one run.
+
+Scene: the settle scene (tetwear.bench.settle) with its floor a tetrahedral plate (structured,
+each cube in six Kuhn tets) that vibrates like the thesis screen (screen_jerk along x, amplitude
+10 mm, 3 Hz: DESIGN section 7), so the bed slides on it as the screen's load does. Each floor mesh
+size is built and settled once; its copies (the same state loaded into fresh simulations) then run
+with wear off, with the thesis's wear (K = 1e-6, a = 1: debris booked, nothing removed in the
+timed steps) and with an accelerated wear that removes elements every update. All are timed in
+interleaved blocks so load from other processes falls on all alike; the fastest block counts.
+
+Targets (issue 4): the thesis's wear adds at most 10% to the step time; the cost of an update
+grows with the elements removed, not with the mesh size -- shown by the wall's own update time
+(its clock around cascade, fragments, holes and surface update) per removed element on two mesh
+sizes 8x the elements apart."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from tetwear.experiments.bench.common import add_common_args, peak_rss_mb, report
+from tetwear.experiments.bench.settle import RADIUS_M, box_size, build_settle_scene
+
+TARGET_OVERHEAD = 0.10
+PLATE_THICKNESS_M = 0.02
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("wear", help="tet-wall floor: step time with wear off / thesis wear / accelerated wear, two mesh sizes")
+    p.add_argument("--particles", type=int, default=4000)
+    p.add_argument("--steps", type=int, default=200, help="timed steps per block (default 200)")
+    p.add_argument("--repeats", type=int, default=3, help="timed blocks per configuration; the fastest counts")
+    p.add_argument("--settle-time", type=float, default=0.05, help="simulated seconds before timing")
+    p.add_argument("--element-size", type=float, nargs=2, default=(2 * RADIUS_M, RADIUS_M),
+                   metavar=("COARSE", "FINE"), help="element sizes of the two floors, m (default 0.01 0.005)")
+    p.add_argument("--acceleration", type=float, default=1e6,
+                   help="wear acceleration factor of the accelerated runs (default 1e6)")
+    p.add_argument("--mode", choices=("remove", "collapse"), default="remove")
+    add_common_args(p)
+    p.set_defaults(func=run)
+
+
+def kuhn_plate(lo: float, hi: float, h: float, thickness: float):
+    """The box [lo, hi]^2 x [-thickness, 0] as cubes of edge ~h, six Kuhn tets each: nodes (N,3),
+    tets (M,4) int64, bottom faces (F,3) int64 (the anchor: a liner bolted to the machine)."""
+    from tetwear.experiments.studies.extreme_meshes import box_tets, faces_on_plane
+    n = max(1, round((hi - lo) / h))
+    nz = max(1, round(thickness / h))
+    hx, hz = (hi - lo) / n, thickness / nz
+    nodes, tets = box_tets(n, n, nz, (hx, hx, hz), origin=(lo, lo, -thickness))
+    bottom = faces_on_plane(nodes, tets, 2, -thickness)
+    return np.ascontiguousarray(nodes), np.ascontiguousarray(tets), np.ascontiguousarray(bottom)
+
+
+def tet_floor(width: float, h: float, mode: str):
+    from tetwear import _core as c
+    nodes, tets, bottom = kuhn_plate(-0.05 * width, 1.05 * width, h, PLATE_THICKNESS_M)
+    wall = c.TetWall(nodes, tets, bottom, mode=mode)
+    wall.set_motion(c.Motion(direction=(1, 0, 0), law="screen_jerk", amplitude_m=0.01, frequency_hz=3.0,
+                             return_phase_rad=0.2 * np.pi))
+    return wall
+
+
+def run(args) -> int:
+    from tetwear import _core as c
+    configs = []   # (label, h, wear acceleration or None, simulation, wall)
+    for h in args.element_size:
+        width = 2.1 * RADIUS_M * box_size(args.particles)[0]   # the settle scene's footprint
+        sim, _ = build_settle_scene(args.particles, args.threads, floor=tet_floor(width, h, args.mode))
+        sim.run_until(args.settle_time)
+        state = sim.save_state()
+        for accel in (None, 1.0, args.acceleration):
+            copy, _ = build_settle_scene(args.particles, args.threads, floor=tet_floor(width, h, args.mode))
+            copy.load_state(state)
+            if accel is not None:
+                copy.set_wear_law(c.ArchardWear(coefficient=1e-6, hardness_pa=1.0, acceleration=accel))
+            configs.append((h, accel, copy, copy.walls[0]))
+        del sim
+
+    best = [float("inf")] * len(configs)
+    removed = [0] * len(configs)
+    update_s = [0.0] * len(configs)
+    removed_total = [0] * len(configs)
+    for _ in range(args.repeats):
+        for i, (h, accel, sim, wall) in enumerate(configs):
+            before = wall.stats().removed_elements
+            u0 = wall.timing()["update_time_s"]
+            t0 = time.perf_counter()
+            sim.run_steps(args.steps)
+            dt = time.perf_counter() - t0
+            n_removed = wall.stats().removed_elements - before
+            update_s[i] += wall.timing()["update_time_s"] - u0   # the wall's own clock, all blocks
+            removed_total[i] += n_removed
+            if dt < best[i]:
+                best[i] = dt
+                removed[i] = n_removed
+
+    figures = {"particles": len(configs[0][2].particles), "threads": args.threads, "mode": args.mode,
+               "steps_per_block": args.steps, "wear_acceleration": args.acceleration, "floors": []}
+    rows = [("particles", figures["particles"], "")]
+    for k, h in enumerate(args.element_size):
+        off, thesis, fast = (3 * k + j for j in range(3))
+        wall = configs[off][3]
+        ms = [1e3 * best[i] / args.steps for i in (off, thesis, fast)]
+        contacts = configs[off][2].stats().wall_contacts
+        overhead = ms[1] / ms[0] - 1.0
+        # The wall times its own updates (cascade, fragments, holes, surface): per removed element.
+        per_element_us = 1e6 * update_s[fast] / removed_total[fast] if removed_total[fast] else float("nan")
+        update_ms = 1e3 * update_s[fast] / (args.repeats * args.steps)
+        floor = {"element_size_m": h, "elements": int(wall.element_count), "wall_contacts_per_step": contacts,
+                 "ms_per_step_wear_off": ms[0], "ms_per_step_thesis_wear": ms[1],
+                 "ms_per_step_accelerated": ms[2], "thesis_wear_overhead": overhead,
+                 "elements_removed_per_step_accelerated": removed[fast] / args.steps,
+                 "update_ms_per_step_accelerated": update_ms,
+                 "update_us_per_removed_element": per_element_us,
+                 "meets_overhead_target": bool(overhead <= TARGET_OVERHEAD)}
+        figures["floors"].append(floor)
+        tag = f"h = {1e3 * h:g} mm ({floor['elements']} tets)"
+        rows += [(f"{tag}: wall contacts", contacts, "per step"),
+                 (f"{tag}: wear off", ms[0], "ms/step"),
+                 (f"{tag}: thesis wear (a = 1)", ms[1], "ms/step"),
+                 (f"{tag}: thesis wear overhead", 100 * overhead, f"% (target <= {100 * TARGET_OVERHEAD:g}%)"),
+                 (f"{tag}: accelerated (a = {args.acceleration:g})", ms[2], "ms/step"),
+                 (f"{tag}: elements removed", floor["elements_removed_per_step_accelerated"], "per step"),
+                 (f"{tag}: geometry update time", update_ms, "ms/step"),
+                 (f"{tag}: update time per removed element", per_element_us, "us")]
+    figures["peak_rss_mb"] = peak_rss_mb()
+    rows.append(("peak memory", figures["peak_rss_mb"], "MB"))
+    report(f"bench wear: tet-wall floor under a settled bed, {args.mode} mode, {args.threads} thread(s)",
+           rows, figures, args.json)
+    return 0

@@ -1,0 +1,65 @@
+"""The tetrahedral volume wall (the product): a gmsh tet mesh whose elements are removed -- or, in
+collapse mode, whose exposed nodes move inward -- as Archard debris accumulates. Its exposed
+surface is the contact geometry; holes and fragments are reported in run.log and stats.csv, and
+the live elements with their debris fraction go to the wall<i>_volume series.
+
+Physical surface groups of the mesh: ``anchor`` (faces fixed to the machine: parts that lose their
+face-connection to them fall off as fragments; without the group the mesh must be one part and the
+largest remaining part stays) and ``nowear`` (faces particles may touch but cannot wear: their
+debris is booked as unwearable)."""
+import numpy as np
+
+from tetwear.errors import InputError, Raw
+from tetwear.model.schema import ABSENT, REQUIRED, Field, FilePath, Integer, Number, String
+from tetwear.model.walls.base import key_knob, wall_type
+from tetwear.model.walls.tet.columns import COLUMNS
+from tetwear.model.walls.tet.guard import TetGuard
+
+MODES = ("remove", "collapse")
+
+
+@wall_type(
+    "tet",
+    doc="Tetrahedral volume wall: elements removed (mode = \"remove\") or collapsed (\"collapse\") as "
+        "debris accumulates; exposed surface = contact geometry. Body frame: the mesh's own orientation, scaled and shifted ([walls.placement]).",
+    fields=[
+        Field("geo", FilePath((".geo", ".msh")), REQUIRED,
+              "a .geo (meshed now with gmsh) or .msh file with tetrahedra; physical surfaces "
+              "\"anchor\" and \"nowear\" are used"),
+        Field("element_size_m", Number(gt=0), ABSENT, "uniform element size for gmsh (.geo only)"),
+        Field("mode", String(MODES), "remove",
+              "remove: an element goes when its debris reaches its volume, the excess carried to the "
+              "elements behind it along the wear direction; collapse: exposed nodes move inward so the "
+              "swept volume equals the debris, degenerate elements are removed"),
+        Field("update_interval_steps", Integer(ge=1), 1, "apply the accumulated debris every N steps"),
+        Field("collapse_min_volume_fraction", Number(gt=0, lt=1), 0.05,
+              "collapse: an element below this fraction of its original volume is removed"),
+        Field("cell_size_m", Number(ge=0), 0.0,
+              "contact-surface grid cell size (0: chosen from the triangle sizes)"),
+    ],
+    knobs=lambda wt: {name: key_knob(wt.field(name)) for name in ("element_size_m", "update_interval_steps", "mode")},
+    guard=TetGuard,
+    columns=COLUMNS,
+)
+def build(table, ctx):
+    from tetwear.model import meshing
+    c = ctx.core
+    path = table["geo"]
+    try:
+        mesh = meshing.load_mesh(path, table["element_size_m"])
+    except InputError as e:
+        ctx.fail("geo", "a file gmsh can mesh into valid tetrahedra", str(path), str(e))
+        raise  # not reached: ctx.fail raises
+    nodes = np.ascontiguousarray(ctx.place_in_body_frame(mesh.nodes), dtype=np.float64)  # positive scale
+    try:
+        return c.TetWall(nodes, _ints(mesh.tets, 4), _ints(mesh.anchor_faces, 3), _ints(mesh.nowear_faces, 3),
+                         mode=table["mode"], update_interval_steps=table["update_interval_steps"],
+                         collapse_min_volume_fraction=table["collapse_min_volume_fraction"],
+                         cell_size_m=table["cell_size_m"])
+    except ValueError as e:
+        ctx.fail("geo", "a tetrahedral mesh the wall accepts", Raw(str(path)), str(e))
+
+
+def _ints(a, width):
+    """(K, width) C-contiguous int64, as the binding takes it."""
+    return np.ascontiguousarray(np.asarray(a, dtype=np.int64).reshape(-1, width))

@@ -1,0 +1,201 @@
+"""A run: build a scene, step it, write outputs every output interval, checkpoint every N steps,
+and resume from the last checkpoint so the resumed trajectory equals the uninterrupted one bit for
+bit.
+
+    Run("scene.toml", "out/").run()                 # fresh run (clears old outputs in out/)
+    Run("scene.toml", "out/", resume=True).run()    # continue from out/checkpoint.twck
+
+Outputs happen at steps that are multiples of the output interval (in steps), and once more at the
+end when the end is not such a step. That last output is provisional: the final checkpoint is taken
+before it, so a resumed run drops it and the series stays the same as an uninterrupted run's.
+Nothing is written before the scene has been validated and built.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+from tetwear.run.checkpoint import FILE_NAME as CHECKPOINT_NAME, read_checkpoint, write_checkpoint
+from tetwear.errors import InputError, Raw, StabilityError, TetwearError
+from tetwear.fsutil import atomic_write_text
+from tetwear.run.output import OutputWriter, optional, remove_outputs
+from tetwear.run.progress import Progress
+from tetwear.model.scene import Scene, SceneSimulation, check_threads
+from tetwear.model.stability import Monitor
+
+# 2: a meshed wall's vertices (and a surface wall's offsets) are held in its body frame, which keeps
+# the placement's rotation out of them: a version-1 checkpoint of a rotated wall would resume with
+# its wear applied in the wrong frame, so it is refused.
+STATE_VERSION = 2
+
+
+class Run:
+    def __init__(self, scene, out_dir, *, resume: bool = False, quiet: bool = False,
+                 threads: int | None = None, until: float | None = None, stream=None):
+        self._log = None   # first: __del__ closes it, also after a refused argument below
+        self.scene = scene if isinstance(scene, Scene) else Scene.from_toml(scene)
+        self.out = Path(out_dir)
+        self.resume = resume
+        self.quiet = quiet
+        if threads is not None:   # checked before anything is written: OpenMP would abort mid-run
+            check_threads(threads, "--threads", "value")
+        else:
+            check_threads(self.scene.simulation["threads"], self.scene.file, "simulation.threads")
+        self.threads = threads if threads is not None else self.scene.simulation["threads"]
+        if until is not None and not until > 0:
+            raise InputError("--until", "value", "a time > 0 in s", until)
+        self.end_time = until if until is not None else self.scene.simulation["end_time_s"]
+        self.stream = stream if stream is not None else sys.stderr
+        self.model: SceneSimulation | None = None
+        self.outputs_written = 0
+        self._events_logged: list[int] = []
+
+    # --- public ----------------------------------------------------------------------------------
+    def run(self) -> SceneSimulation:
+        scene = self.scene
+        end_step = scene.end_step(self.end_time)
+        out_every = scene.output_every_steps()
+        ckpt_every = scene.output["checkpoint_every_steps"]
+        ckpt_path = self.out / CHECKPOINT_NAME
+
+        state = None
+        if self.resume:
+            if not ckpt_path.is_file():
+                raise InputError(self.out, "--resume", f"a folder with {CHECKPOINT_NAME} from an earlier run",
+                                 Raw("no checkpoint"), "run without --resume to start afresh")
+            state, engine_state = read_checkpoint(ckpt_path)
+            self._check_compatible(state, ckpt_path)
+
+        model = scene.build(threads=self.threads)   # all validation and building before any write
+        self.model = model
+        if state is not None:
+            try:
+                model.sim.load_state(engine_state)
+            except (RuntimeError, ValueError) as e:
+                raise InputError(ckpt_path, "state", "a checkpoint of this scene", Raw(str(e))) from None
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        writer = OutputWriter(self.out, model)
+        if state is None:
+            remove_outputs(self.out, 0)
+            ckpt_path.unlink(missing_ok=True)
+            self._open_log("w")
+            atomic_write_text(self.out / "scene.resolved.toml", scene.resolved_toml())
+            self._events_logged = [0] * len(model.walls)
+            self._note(f"start {scene.name}: dt {model.sim.dt:.6g} s, {end_step} steps to t = {self.end_time:g} s, "
+                       f"threads {self.threads}")
+            writer.write(0)
+        else:
+            self._open_log("a")
+            writer.truncate(state["output_times"], state["csv_rows"])
+            self._events_logged = list(state.get("events_logged", [0] * len(model.walls)))
+            self._note(f"resume at step {state['step']} (t = {state['time']:.6g} s) towards t = {self.end_time:g} s")
+        # tetwear.stability decides the stability warnings (`check --build` prints the same); the
+        # scene says what of [output] it cannot honour.
+        for text in model.stability_warnings + scene.output_warnings():
+            self._note(f"warning: {text}", echo=True)
+        monitor = Monitor(model)   # stops the run (StabilityError) before a bad state is written
+
+        step = int(model.sim.step_count)
+        progress = Progress(float(model.sim.time), self.end_time, step, self.quiet, scene.name)
+        wall0 = time.perf_counter()
+        chunk = 1
+        try:
+            while step < end_step:
+                targets = [end_step, (step // out_every + 1) * out_every, step + chunk]
+                if ckpt_every:
+                    targets.append((step // ckpt_every + 1) * ckpt_every)
+                n = min(targets) - step
+                t0 = time.perf_counter()
+                model.run_steps(n)
+                monitor.check()
+                step += n
+                spent = time.perf_counter() - t0
+                # Steps between progress updates: about 0.2 s of work (results do not depend on it).
+                chunk = max(1, min(100000, int(n * 0.2 / spent) if spent > 0 else chunk * 2))
+                progress.update(float(model.sim.time), step)
+                self._log_events()
+                if step % out_every == 0:
+                    writer.write(len(writer.times))
+                if ckpt_every and step % ckpt_every == 0:
+                    self._checkpoint(ckpt_path, writer)
+        except StabilityError as e:
+            progress.close()
+            self._note(f"stopped: {e}")
+            self._close_log()
+            raise
+        except KeyboardInterrupt:
+            progress.close()
+            if len(writer.stats.lines) == len(writer.times):   # not stopped inside an output
+                self._checkpoint(ckpt_path, writer)
+            self._note(f"interrupted at step {int(model.sim.step_count)} (t = {float(model.sim.time):.6g} s); "
+                       f"continue with --resume", echo=True)
+            self._close_log()
+            raise
+        progress.close()
+        self._checkpoint(ckpt_path, writer)
+        if step % out_every != 0 and (not writer.times or writer.times[-1] != float(model.sim.time)):
+            writer.write(len(writer.times))   # provisional: after the final checkpoint
+        self.outputs_written = len(writer.times)
+        rate = (step - progress.step0) / max(time.perf_counter() - wall0, 1e-9)
+        self._note(f"done at step {step} (t = {float(model.sim.time):.6g} s), {rate:,.0f} steps/s, "
+                   f"{len(writer.times)} outputs")
+        if scene.output["sections"] or any(w.wearable for w in model.walls):
+            from tetwear.post.plots import final_pictures   # worn profiles and removed volume (plots.py)
+            for p in final_pictures(self.out, scene):
+                self._note(f"picture {p.name}")
+        self._close_log()
+        return model
+
+    # --- internals ---------------------------------------------------------------------------------
+    def _runner_state(self, writer: OutputWriter) -> dict:
+        sim = self.model.sim
+        return {"version": STATE_VERSION, "step": int(sim.step_count), "time": float(sim.time),
+                "output_times": list(writer.times), "csv_rows": len(writer.stats.lines),
+                "scene_fingerprint": self.scene.fingerprint(), "threads": self.threads,
+                "dt_s": float(sim.dt), "events_logged": list(self._events_logged)}
+
+    def _checkpoint(self, path: Path, writer: OutputWriter):
+        write_checkpoint(path, self._runner_state(writer), bytes(self.model.sim.save_state()))
+
+    def _check_compatible(self, state: dict, path: Path):
+        if state.get("version") != STATE_VERSION:
+            raise InputError(path, "version", f"checkpoint format {STATE_VERSION}", state.get("version"))
+        if state.get("scene_fingerprint") != self.scene.fingerprint():
+            raise InputError(path, "scene", "the scene that wrote the checkpoint",
+                             Raw("a scene that differs in more than end_time_s, threads or checkpoint cadence"),
+                             "use the original scene or start afresh without --resume")
+        if state.get("threads") != self.threads:
+            self._warn_threads = (f"warning: the checkpoint was written with {state.get('threads')} threads, "
+                                  f"resuming with {self.threads}: the trajectory will not be bitwise the same")
+            print(self._warn_threads, file=self.stream)
+
+    def _log_events(self):
+        for i, w in enumerate(self.model.walls):
+            ev = optional(w, "events")
+            if ev is not None:
+                ev = list(ev)
+                for e in ev[self._events_logged[i]:]:
+                    self._note(f"{self.model.wall_names[i]}: {e}")
+                self._events_logged[i] = len(ev)
+
+    def _open_log(self, mode: str):
+        self._log = open(self.out / "run.log", mode, encoding="utf-8")
+
+    def _close_log(self):
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+
+    def _note(self, text: str, echo: bool = False):
+        if self._log is not None:
+            stamp = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+            self._log.write(f"{stamp} {text}\n")
+            self._log.flush()
+        if echo:
+            print(text, file=self.stream)
+
+    def __del__(self):
+        self._close_log()
