@@ -1,4 +1,4 @@
-# The DEM engine. No CGAL here: it keeps compile times short (DESIGN section 3).
+# The DEM engine. No CGAL here: it keeps compile times short (only tetwall/ needs it).
 add_library(tetwear_core STATIC
   particles.cpp
   contact_params.cpp

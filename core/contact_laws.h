@@ -28,7 +28,7 @@ struct ContactHistory {
   Vec3 rolling = Vec3::Zero();   // m
   double torsion = 0.0;          // m
   // Wall contacts only: overlap the contact was born with beyond what its approach speed explains
-  // (a face exposed inside a sphere). The spring ignores it, so fresh faces cannot kick (DESIGN 5).
+  // (a face exposed inside a sphere). The spring ignores it, so fresh faces cannot kick (docs/validation.md).
   double overlap_offset = 0.0;   // m
 };
 

@@ -19,7 +19,7 @@ _LAZY = {
     "InputError": ("tetwear.errors", "InputError"),
 }
 # The layers, bottom to top (docs/architecture.md): model, run, post, experiments, cli.
-_SUBMODULES = {"errors", "fsutil", "model", "run", "post", "experiments", "cli"}
+_SUBMODULES = {"errors", "fsutil", "argtypes", "model", "run", "post", "experiments", "cli"}
 
 
 def __getattr__(name):

@@ -602,7 +602,7 @@ TEST(TetWall, CollapseMatchesDebrisAndRemovalMode) {
   // The same contacts on the same block in both modes. The probe is a sphere that follows the
   // surface down (its centre is lowered until it touches). Collapse mode removes what it receives
   // (to rounding, plus at most one degenerate tet's remaining volume as debt); removal mode lags by
-  // what its tets hold. Both must agree within one element volume (DESIGN section 5).
+  // what its tets hold. Both must agree within one element volume (docs/validation.md).
   BoxMesh m = box_mesh(4, 4, 3, 0.01);
   TetWallParams pc;
   pc.mode = TetWallMode::collapse;

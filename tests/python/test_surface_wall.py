@@ -1,5 +1,5 @@
 """The triangle-surface wear wall from Python: kernels on numpy arrays, the dynamic sliding sphere
-(DESIGN section 7) through the engine, checkpoints, the scene builder and the convergence study."""
+(docs/validation.md) through the engine, checkpoints, the scene builder and the convergence study."""
 
 import math
 

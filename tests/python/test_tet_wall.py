@@ -128,7 +128,7 @@ def test_scene_builds_a_tet_wall_and_names_bad_keys(tmp_path):
 @pytest.mark.parametrize("mode,interval", [("remove", 1), ("collapse", 10)])
 def test_sliding_sphere_wears_what_archard_says(mode, interval):
     """A sphere of weight W = m g resting on a block and spinning at omega (surface speed v = omega R),
-    frictionless so that the spin stays, slides on one spot: V = a K W v t / H (Archard; DESIGN 7).
+    frictionless so that the spin stays, slides on one spot: V = a K W v t / H (Archard; docs/validation.md).
     1. The wall's worn volume (removed + held) equals a K sum(W_i v_i dt) / H summed in Python from
        the engine's contact records (the W and v that acted) to 1e-9, and no debris is lost.
     2. It equals a K (m g)(omega R) t / H within 3%: the sphere sits in the pit it wears, where it

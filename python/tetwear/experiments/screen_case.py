@@ -55,7 +55,7 @@ def load_scene(model: str, overrides: dict | None = None):
 
 
 def vibration_period_s(scene) -> float:
-    """Period of the bars' screen_jerk motion, (pi + s) / (2 pi f) (thesis; DESIGN sec. 7)."""
+    """Period of the bars' screen_jerk motion, (pi + s) / (2 pi f) (thesis; docs/validation.md)."""
     m = scene.walls[0]["motion"]
     return (math.pi + m["return_phase_rad"]) / (2.0 * math.pi * m["frequency_hz"])
 

@@ -1,7 +1,7 @@
 """`tetwear compare SCENE.toml [--out DIR] ...`: the scene with the tetrahedral and the surface wall."""
 from pathlib import Path
 
-from tetwear.cli.commands.args import positive_float
+from tetwear.argtypes import positive_float
 
 
 def _segments(text: str):

@@ -1,7 +1,7 @@
 """`tetwear run SCENE.toml [--out DIR] [--resume] [--quiet] [--threads N] [--until T]`."""
 from pathlib import Path
 
-from tetwear.cli.commands.args import positive_float, positive_int
+from tetwear.argtypes import positive_float, positive_int
 
 
 def add_parser(subparsers):

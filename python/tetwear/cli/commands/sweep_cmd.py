@@ -1,7 +1,7 @@
 """`tetwear sweep SWEEP.toml [--out DIR] [--scheduler ADDRESS] [--workers N]`."""
 from pathlib import Path
 
-from tetwear.cli.commands.args import positive_int
+from tetwear.argtypes import positive_int
 
 
 def add_parser(subparsers):

@@ -2,7 +2,7 @@
 
 Scene: the settle scene (tetwear.bench.settle) with its floor a tetrahedral plate (structured,
 each cube in six Kuhn tets) that vibrates like the thesis screen (screen_jerk along x, amplitude
-10 mm, 3 Hz: DESIGN section 7), so the bed slides on it as the screen's load does. Each floor mesh
+10 mm, 3 Hz: docs/validation.md), so the bed slides on it as the screen's load does. Each floor mesh
 size is built and settled once; its copies (the same state loaded into fresh simulations) then run
 with wear off, with the thesis's wear (K = 1e-6, a = 1: debris booked, nothing removed in the
 timed steps) and with an accelerated wear that removes elements every update. All are timed in

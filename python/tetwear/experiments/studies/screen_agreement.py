@@ -180,7 +180,7 @@ def summary(result) -> str:
 
 
 def add_study_parser(sub):
-    from tetwear.cli.commands.args import positive_float
+    from tetwear.argtypes import positive_float
     p = sub.add_parser("screen-agreement", help="the vibrating screen with tet and surface bars: same flow (wear "
                                                  "off) and removed volumes (small K)?",
                        description=__doc__.split("\n\n")[0])

@@ -358,7 +358,7 @@ def _models(text: str) -> list[str]:
 
 
 def add_study_parser(sub):
-    from tetwear.cli.commands.args import positive_float, positive_int
+    from tetwear.argtypes import positive_float, positive_int
     p = sub.add_parser("wear-coefficient", help="thesis Figs. 6.5-6.7: the vibrating screen at K = 1e-6 ... 1e-4, "
                                                 "both wall models, removed volume and solver failures",
                        description=__doc__.split("\n\n")[0])

@@ -1,4 +1,5 @@
-"""Argument types shared by the sub-commands (argparse turns their errors into exit status 2)."""
+"""Argument types of the command-line options, shared by the commands (cli/) and by the studies
+and benchmarks that declare their own options (argparse turns their errors into exit status 2)."""
 import argparse
 import math
 
