@@ -210,7 +210,7 @@ def describe(scene, wall: int) -> dict:
     dt / collision time, end time, and each wall knob as its wall type reads it (None where the
     wall's type has no such knob: the mode of a surface wall)."""
     t = scene.walls[wall]
-    w = scene.wear
+    law = scene.wear_law()
     dt = scene.dt_s()
     try:
         frac = dt / scene.collision_time_s()
@@ -219,5 +219,5 @@ def describe(scene, wall: int) -> dict:
     own = WALL_BUILDERS[t["type"]].knobs
     return {"wall_model": t["type"],
             **{name: (own[name].read(t) if name in own else None) for name in wall_knobs()},
-            "acceleration": w["acceleration"] if w else None, "coefficient": w["coefficient"] if w else None,
+            "acceleration": law.acceleration if law else None, "coefficient": law.coefficient if law else None,
             "dt_s": dt, "dt_fraction": frac, "end_time_s": scene.simulation["end_time_s"]}

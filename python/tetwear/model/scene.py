@@ -156,6 +156,17 @@ class Scene:
             interval = self.simulation["end_time_s"] / 100.0
         return max(1, int(round(interval / self.dt_s())))
 
+    def wear_law(self):
+        """The engine's wear law of the [wear] table (None without wear): the one place that reads
+        its keys (wear.acceleration goes from here to the engine); what else needs a, K or H asks
+        the law (law.acceleration, law.coefficient, law.hardness_pa)."""
+        w = self.wear
+        if w is None:
+            return None
+        c = _core()
+        return _call(self, "wear", "valid wear parameters", lambda: c.ArchardWear(
+            coefficient=w["coefficient"], hardness_pa=w["hardness_pa"], acceleration=w["acceleration"]))
+
     def output_warnings(self) -> list[str]:
         """What the run will do differently from what [output] asks: an interval shorter than the
         time step is a file every step (the schema cannot know dt, so this is a warning, once)."""
@@ -319,12 +330,11 @@ class Scene:
             offset = d["offset_m"] if d["offset_m"] is not None else float(n @ np.asarray(d["point_m"]))
             sim.add_deletion(tuple(n), offset)
 
-        w = self.wear
-        if w is not None:
-            law = _call(self, "wear", "valid wear parameters", lambda: c.ArchardWear(
-                coefficient=w["coefficient"], hardness_pa=w["hardness_pa"], acceleration=w["acceleration"]))
+        law = self.wear_law()
+        if law is not None:
             sim.set_wear_law(law)
         model = SceneSimulation(self, sim, walls, names)
+        model.wear_law = law
         from tetwear.model.stability import check_build   # time step and declared speeds (StabilityError)
         model.stability_warnings = check_build(self, model)
         return model
@@ -353,6 +363,7 @@ class SceneSimulation:
         self.sim = sim
         self.walls = walls
         self.wall_names = wall_names
+        self.wear_law = None            # the engine's wear law (Scene.wear_law), set by Scene.build
 
     def __getattr__(self, name):
         # Only for names this object lacks: forwarded to the engine's Simulation. A name neither has

@@ -311,5 +311,5 @@ class Monitor:
     # --- for the walls' guards ---
     def acceleration(self) -> float:
         """The scene's wear acceleration factor (0 without wear): what a wall's guard names."""
-        w = self.scene.wear
-        return float(w["acceleration"]) if w is not None else 0.0
+        law = self.model.wear_law
+        return float(law.acceleration) if law is not None else 0.0

@@ -127,7 +127,7 @@ class Placement:
 
 class BuildContext:
     """What a wall builder may use: the scene file and folder, the wall's index and key (for
-    errors), its placement, the scene's wear settings and domain box, and the extension module."""
+    errors), its placement, the scene's domain box, and the extension module."""
 
     def __init__(self, scene, index: int, table: dict):
         self.scene = scene
@@ -144,11 +144,6 @@ class BuildContext:
     def core(self):
         from tetwear import _core
         return _core
-
-    @property
-    def wear(self) -> dict | None:
-        """The validated [wear] table, or None when wear is off."""
-        return self.scene.wear
 
     @property
     def domain_box(self):
