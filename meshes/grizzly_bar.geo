@@ -9,7 +9,7 @@
 //   y       across the bar: the bar spans |y| <= w(x)/2, w(x) = 0.04 - (0.04 - 0.02) x / 0.75;
 //   z       up: bottom face z = 0, top (wearing) face z = 0.012.
 // The screen scene places bar i at (0, (i + 0.5) 0.08, 0.5) m and tilts it 15 deg about y, so the
-// tip end is lower; python/tetwear/surface_meshes.py grizzly_bar_surface() uses this same frame.
+// tip end is lower; python/tetwear/model/surface_meshes.py grizzly_bar_surface() uses this same frame.
 //
 // Physical groups:
 //   anchor  the back end face (x = 0): grizzly bars are cantilevered "fingers" bolted at their

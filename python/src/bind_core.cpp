@@ -28,7 +28,7 @@ namespace {
 using Column = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 
 // Contact constants, collision times and time-step limits (core/contact_limits.h): numbers only;
-// tetwear.stability turns them into messages.
+// tetwear.model.stability turns them into messages.
 void bind_contact_limits(nb::module_& m) {
   m.attr("DEFAULT_DT_FRACTION") = kDefaultDtFraction;
   m.attr("ENERGY_TOLERANCE") = kEnergyTolerance;
@@ -287,7 +287,7 @@ void bind_core(nb::module_& m) {
       .def_prop_ro("neighbor_builds", &Simulation::neighbors_builds)
       .def("collision_time_for", &Simulation::collision_time_for, "radius"_a, "density"_a)
       .def("wall_force", [](const Simulation& s, int w) { return arr(s.wall_force(w)); }, "wall"_a)
-      .def("stats", &Simulation::stats, "the step's statistics (StepStats; tetwear.output names its stats.csv columns)")
+      .def("stats", &Simulation::stats, "the step's statistics (StepStats; tetwear.run.output names its stats.csv columns)")
       .def("wall_contacts", [](const Simulation& s) {
         const auto& r = s.wall_contacts();
         std::vector<int64_t> wall, feature, pid;

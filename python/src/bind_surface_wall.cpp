@@ -125,7 +125,7 @@ void bind_surface_wall(nb::module_& m) {
            "debris of one contact (normal from the wall towards the particle, body frame)")
       .def("end_step", &SurfaceWall::end_step, "t"_a, "step"_a)
       .def("update", &SurfaceWall::update, "t"_a = 0.0, "step"_a = 0, "move the vertices for the pending debris now")
-      .def("stats", &SurfaceWall::stats, "the wall's statistics (SurfaceWallStats; tetwear.output names its "
+      .def("stats", &SurfaceWall::stats, "the wall's statistics (SurfaceWallStats; tetwear.run.output names its "
            "stats.csv columns)")
       .def_prop_ro("removed_volume_m3", &SurfaceWall::removed_volume_m3, "volume the surface has swept off (m^3)")
       .def("last_report", [](const SurfaceWall& w) { return report_dict(w.last_report()); })

@@ -152,7 +152,7 @@ void bind_tetwall(nb::module_& m) {
            "books debris on exposed triangle `feature` (as a contact with that normal would)")
       .def("end_step", &TetWall::end_step, "t"_a, "step"_a, "what the simulation calls after every step")
       .def("update", &TetWall::update, "t"_a, "applies the accumulated debris now")
-      .def("stats", &TetWall::stats, "the wall's statistics (TetWallStats; tetwear.output names its stats.csv columns)")
+      .def("stats", &TetWall::stats, "the wall's statistics (TetWallStats; tetwear.run.output names its stats.csv columns)")
       .def("timing", &timing_dict, "measured cost: update_time_s (wall-clock seconds in geometry updates)")
       .def("fragments", [](const TetWall& w) {
         nb::list out;

@@ -51,7 +51,7 @@ class Raw(str):
 
 class StabilityError(TetwearError):
     """A knob outside the range where a run stays finite, conservative and meaningful, found when
-    the scene is built or while it runs (tetwear.stability): ``SOURCE: KNOB = VALUE: WHY; safe
+    the scene is built or while it runs (tetwear.model.stability): ``SOURCE: KNOB = VALUE: WHY; safe
     range: RANGE``. The run stops there instead of producing NaN, losing debris or giving a
     silently wrong answer; the CLI prints the line and exits with status 2."""
 

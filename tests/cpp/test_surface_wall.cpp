@@ -369,7 +369,7 @@ struct Problem {
 };
 
 // The thesis Fig. 6.3 test: a randomised mesh, random displacements and a random target, the
-// latter two multiplied by f. Same design as python/tetwear/studies/convergence.py: n x n cells of
+// latter two multiplied by f. Same design as python/tetwear/experiments/studies/convergence.py: n x n cells of
 // size h on the unit square, corners jittered by 0.3 h sideways and up to h in height; each vertex
 // displaced by f A h (U(-1,1), U(-1,1), U(-1,0)) with A = 5 element sizes; target f A h U(0.5,1.5).
 Problem random_problem(uint64_t seed, double f, int n = 8) {

@@ -1,6 +1,6 @@
-"""Extremes: every speed knob driven to its limits (tetwear.studies.extremes) must end finite and
+"""Extremes: every speed knob driven to its limits (tetwear.experiments.studies.extremes) must end finite and
 conservative or stopped with a message naming the knob and its safe range; and the guards that
-stop them (tetwear.stability, tetwear.contact_limits) must match what the engine really does.
+stop them (tetwear.model.stability, tetwear.model.contact_limits) must match what the engine really does.
 Run alone with `pytest -m extremes`."""
 import math
 

@@ -531,7 +531,7 @@ def test_mesh_command_warns_without_anchor_and_rejects_size_for_msh(tmp_path, ca
 
 
 def test_importing_meshing_loads_neither_gmsh_nor_the_extension():
-    code = ("import sys, tetwear.meshing, tetwear.surface_meshes, tetwear.commands.mesh_cmd;"
+    code = ("import sys, tetwear.model.meshing, tetwear.model.surface_meshes, tetwear.cli.commands.mesh_cmd;"
             "print('tetwear._core' in sys.modules, 'gmsh' in sys.modules)")
     env_path = str(ROOT / "python")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,

@@ -6,7 +6,7 @@
 //   tets   #M x 4  node indices; a tet (a,b,c,d) is positive when det[b-a, c-a, d-a] > 0
 //   local face k of a tet is the face opposite its vertex k, with vertices kTetFace[k]; for a
 //   positive tet (b-a) x (c-a) of that triangle points out of the tet (the same table as
-//   python/tetwear/tet_kernels.py LOCAL_FACES, so faces agree between Python and C++)
+//   python/tetwear/model/tet_kernels.py LOCAL_FACES, so faces agree between Python and C++)
 //   face slot 4*t + k names local face k of tet t
 #include <array>
 #include <cstdint>

@@ -1,5 +1,5 @@
 """The `tetwear` command. Sub-commands come from the modules listed in
-tetwear.commands.COMMAND_MODULES; each exposes add_parser(subparsers) and sets `func`, a handler
+tetwear.cli.commands.COMMAND_MODULES; each exposes add_parser(subparsers) and sets `func`, a handler
 args -> exit status. Errors a user can fix (TetwearError) print one line on stderr and exit 2."""
 from __future__ import annotations
 

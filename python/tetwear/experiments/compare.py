@@ -10,7 +10,7 @@ wall's mesh (same .geo, same element size: the initial surfaces are identical) o
 surface (--surface-structured plate|grizzly_bar, in the same placement); a tet wall from the
 surface wall's .geo (or --tet-geo for a structured surface).
 
-Each model runs in its own process (tetwear.measured), so its wall time, ms per step and peak
+Each model runs in its own process (tetwear.experiments.measured), so its wall time, ms per step and peak
 memory are its own. Written to --out:
     tet/, surface/            the two runs (scene.toml as run, stats.csv, sections, run.log, cost.json)
     removed_volume.csv/.png   removed volume (and the run's Archard debris) against time, both models

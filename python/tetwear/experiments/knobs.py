@@ -11,7 +11,7 @@ which appends a table to the array KEY: "particles[+]"):
     dt_fraction            simulation.dt_fraction (time step / collision time; drops dt_s)
     end_time_s             simulation.end_time_s
     wall_model             "tet" or "surface": the wall rebuilt as that model on the same geometry
-and the knobs each wearable wall type declares with its fields (tetwear.walls.<type>, the `knobs`
+and the knobs each wearable wall type declares with its fields (tetwear.model.walls.<type>, the `knobs`
 of its registration): tet element_size_m, update_interval_steps, mode; surface element_size_m
 (structured surfaces get the segment counts of that spacing), update_interval_steps, solver. The
 wall knobs act on every tet and surface wall of the scene alike (all five bars of the screen).

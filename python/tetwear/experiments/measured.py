@@ -7,7 +7,7 @@ reported apart (after_s, peak_rss_total_mb). Sweeps and
 
     cost = run_measured("out/run1/scene.toml", "out/run1")   # dict, or MeasuredRunError
 
-The child is `python -m tetwear.measured SCENE OUT [--until T] [--threads N]`; it writes
+The child is `python -m tetwear.experiments.measured SCENE OUT [--until T] [--threads N]`; it writes
 OUT/cost.json atomically when the run has finished, and nothing else besides the run's outputs.
 """
 from __future__ import annotations
@@ -123,7 +123,7 @@ STOPPED_BY_GUARD = 3
 
 def main(argv=None) -> int:
     from tetwear.errors import StabilityError, TetwearError
-    p = argparse.ArgumentParser(prog="python -m tetwear.measured",
+    p = argparse.ArgumentParser(prog="python -m tetwear.experiments.measured",
                                 description="run one scene and write its cost to OUT/cost.json")
     p.add_argument("scene")
     p.add_argument("out")

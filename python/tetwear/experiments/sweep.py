@@ -1,4 +1,4 @@
-"""Parameter sweeps: a base scene plus a grid or list of knob settings (tetwear.knobs), each run in
+"""Parameter sweeps: a base scene plus a grid or list of knob settings (tetwear.experiments.knobs), each run in
 its own folder on Dask distributed, with its cost measured in its own process.
 
 A sweep file (TOML; paths relative to it):

@@ -3,7 +3,7 @@ has the numerics and their sources): the collision time, the deepest overlap of 
 largest stable time step and the spring that sets it, the largest time step at which a collision
 creates no energy, and the restitution a time step really gives. Functions of the contact
 parameters (the [contact] table of a scene, as validated, or a _core.ContactParams) and of one
-contact's sphere; tetwear.stability turns them into guards and messages.
+contact's sphere; tetwear.model.stability turns them into guards and messages.
 """
 from __future__ import annotations
 

@@ -125,7 +125,7 @@ def _orient_like_boundary(faces, tets, n_nodes, source, name):
 @contextlib.contextmanager
 def _gmsh_session():
     """A fresh gmsh model under the module lock; yields the gmsh module."""
-    import gmsh  # imported here so that `import tetwear.meshing` stays cheap
+    import gmsh  # imported here so that `import tetwear.model.meshing` stays cheap
 
     with _LOCK:
         owner = not gmsh.isInitialized()

@@ -180,7 +180,7 @@ class Scene:
     def size_ranges(self) -> list[tuple[float, float, float]]:
         """(smallest radius m, largest radius m, density kg/m^3) of every particle source: the
         spheres the scene can contain. The default time step takes the smallest of each, the guards
-        (tetwear.stability) both extremes."""
+        (tetwear.model.stability) both extremes."""
         out = []
         for k, s in enumerate(self.particles):
             rho = s["density_kg_m3"]

@@ -1,6 +1,6 @@
 """The scene format: every section of a scene TOML file, its keys, types, ranges, defaults and
 docs. Defaults of [contact] equal tw::ContactParams (core/contact_params.h); a test checks it.
-`python -m tetwear.scene_schema` (or `tetwear check --reference`) prints the Markdown reference.
+`python -m tetwear.model.scene_schema` (or `tetwear check --reference`) prints the Markdown reference.
 """
 from __future__ import annotations
 

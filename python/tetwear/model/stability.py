@@ -20,7 +20,7 @@ What each guard protects (contact_limits has the numerics):
                 centre (a pair), thin walls and edges give the wrong normal and one more step
                 passes through: tunnelling. Checked on the declared speeds and on the running ones.
   walls         each wall type guards its own wear, in its own package (its registration's
-                `guard`: tetwear.walls.surface.guard, tetwear.walls.tet.guard); the Monitor makes one
+                `guard`: tetwear.model.walls.surface.guard, tetwear.model.walls.tet.guard); the Monitor makes one
                 per wall and calls it after every chunk, never asking what kind the wall is.
 """
 from __future__ import annotations
@@ -256,7 +256,7 @@ class Monitor:
         walls = wall_speeds(self.scene)
         self.wall_speed = max(walls)[0] if walls else 0.0
         self.wall_key = max(walls)[1] if walls else ""
-        # Each wall type guards its own wear (tetwear.walls.<type>: its `guard`).
+        # Each wall type guards its own wear (tetwear.model.walls.<type>: its `guard`).
         from tetwear.model.walls import WALL_BUILDERS
         self._guards = [WALL_BUILDERS[t["type"]].guard(i, w, self)
                         for i, (w, t) in enumerate(zip(model.walls, self.scene.walls))

@@ -26,7 +26,7 @@ from tetwear.post.profiles import body_frame, read_section, section_files, wall_
 _AT_REST_M = 1e-9   # a translation this close to the initial one counts as the same cut
 
 
-# --- reading a run's files (section files: tetwear.profiles) ------------------------------------
+# --- reading a run's files (section files: tetwear.post.profiles) ------------------------------------
 
 def read_stats(path) -> dict[str, np.ndarray]:
     """stats.csv as {column: float array}."""

@@ -92,7 +92,7 @@ class Run:
             writer.truncate(state["output_times"], state["csv_rows"])
             self._events_logged = list(state.get("events_logged", [0] * len(model.walls)))
             self._note(f"resume at step {state['step']} (t = {state['time']:.6g} s) towards t = {self.end_time:g} s")
-        # tetwear.stability decides the stability warnings (`check --build` prints the same); the
+        # tetwear.model.stability decides the stability warnings (`check --build` prints the same); the
         # scene says what of [output] it cannot honour.
         for text in model.stability_warnings + scene.output_warnings():
             self._note(f"warning: {text}", echo=True)

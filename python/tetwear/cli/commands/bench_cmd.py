@@ -1,4 +1,4 @@
-"""`tetwear bench NAME ...`: the benchmarks, one module each in tetwear.bench."""
+"""`tetwear bench NAME ...`: the benchmarks, one module each in tetwear.experiments.bench."""
 from __future__ import annotations
 
 import importlib

@@ -1,4 +1,4 @@
-"""`tetwear study NAME --out DIR`: scripted studies (tetwear.studies.STUDY_MODULES) that write CSV
+"""`tetwear study NAME --out DIR`: scripted studies (tetwear.experiments.studies.STUDY_MODULES) that write CSV
 tables and plots."""
 import importlib
 

@@ -1,5 +1,5 @@
 """Benchmarks: one module per benchmark, each with add_parser(subparsers) setting `func`.
-Shared helpers (tables, JSON, memory) live in tetwear.bench.common."""
+Shared helpers (tables, JSON, memory) live in tetwear.experiments.bench.common."""
 
 BENCH_MODULES = [
     "tetwear.experiments.bench.settle",

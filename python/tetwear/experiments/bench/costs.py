@@ -1,5 +1,5 @@
 """`tetwear bench costs`: a scene pays only for what it declares. The settle scene of
-tetwear.bench.settle (friction with tangential history, no rolling or torsion, no wear, plane floor)
+tetwear.experiments.bench.settle (friction with tangential history, no rolling or torsion, no wear, plane floor)
 is the plain engine; each variant adds one declaration that should cost nothing:
 
   wear_law_no_wall        a wear law set, but no wall can wear

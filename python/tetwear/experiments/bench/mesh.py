@@ -1,4 +1,4 @@
-"""`tetwear bench mesh`: the settle scene (tetwear.bench.settle) with its floor as an analytic plane
+"""`tetwear bench mesh`: the settle scene (tetwear.experiments.bench.settle) with its floor as an analytic plane
 and as triangle meshes of about 2e3, 2e4 and 2e5 triangles, all in one run.
 
 Targets (issue 3): the 2e5-triangle floor costs at most 1.5x the analytic plane per step, and the

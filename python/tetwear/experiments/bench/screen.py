@@ -3,7 +3,7 @@ the bars, for each wall model with wear off and on, and for the surface wall at 
 segments along the bar (wear on), all in one run from one snapshot of the loaded screen.
 
 Every configuration is a fresh model of its scene with the same snapshot's particles
-(tetwear.screen_case), warmed up, then timed as the fastest of --repeats blocks of --steps steps
+(tetwear.experiments.screen_case), warmed up, then timed as the fastest of --repeats blocks of --steps steps
 (the least disturbed by other load on a shared machine); the blocks of all configurations are
 interleaved, so that load bursts do not fall on one of them. Both the wall-clock time and the CPU time
 of the stepping thread are reported (with --threads above 1, of the process): on a machine with more

@@ -1,6 +1,6 @@
 """`tetwear bench wear`: the cost of wear on the tetrahedral wall, wear off and on in one run.
 
-Scene: the settle scene (tetwear.bench.settle) with its floor a tetrahedral plate (structured,
+Scene: the settle scene (tetwear.experiments.bench.settle) with its floor a tetrahedral plate (structured,
 each cube in six Kuhn tets) that vibrates like the thesis screen (screen_jerk along x, amplitude
 10 mm, 3 Hz: docs/validation.md), so the bed slides on it as the screen's load does. Each floor mesh
 size is built and settled once; its copies (the same state loaded into fresh simulations) then run

@@ -2,7 +2,7 @@
 split into six Kuhn tetrahedra, and the same box with one node moved so that an element on the
 worn face becomes a sliver (minimum dihedral angle below 1 degree).
 
-Arrays as in tetwear.tet_kernels: nodes (N, 3) float64 m, tets (M, 4) int64, faces (F, 3) int64.
+Arrays as in tetwear.model.tet_kernels: nodes (N, 3) float64 m, tets (M, 4) int64, faces (F, 3) int64.
 """
 from __future__ import annotations
 

@@ -18,7 +18,7 @@ every chunk of steps). A case ends in one of:
   stopped: MESSAGE        a StabilityError at build or while running (knob, value, safe range);
   FAILED: WHY             a check did not hold: a bug (the tests require none).
 
-    from tetwear.studies.extremes import CASES, run_case
+    from tetwear.experiments.studies.extremes import CASES, run_case
     outcome = run_case(CASES[0], work_dir)
 """
 from __future__ import annotations

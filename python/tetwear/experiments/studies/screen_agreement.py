@@ -1,7 +1,7 @@
 """Do the two wall models give the same screen? (issue: agreement of the tetrahedral and the
 triangle-surface bars on the vibrating screen.)
 
-Flow, wear off: from one loaded-screen snapshot (tetwear.screen_case; by default the shipped steady
+Flow, wear off: from one loaded-screen snapshot (tetwear.experiments.screen_case; by default the shipped steady
 screen) the surface scene and the tet
 scene run --flow-time s, and so does a replica of the surface scene whose insertion seed differs
 (simulation.seed + 1): the replica's difference from the surface run is the statistical noise of the

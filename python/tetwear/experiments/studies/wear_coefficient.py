@@ -3,7 +3,7 @@ both wall models: K = 1e-6, 5e-6, 1e-5, 5e-5, 1e-4 with everything else fixed; r
 against time, the same divided by K, and the surface wall's `thesis`-solver failures per bin of
 3333 steps.
 
-Every run starts from one snapshot of the loaded screen (tetwear.screen_case: the steady screen
+Every run starts from one snapshot of the loaded screen (tetwear.experiments.screen_case: the steady screen
 shipped in meshes/screen/loaded_screen.npz, or one made here with --load-time), with wear switched
 on at that moment, and runs --duration s. So the runs differ only in K (and the wall model): at
 t = 0 all of them see the same particles.

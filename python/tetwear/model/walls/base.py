@@ -231,7 +231,7 @@ class WallType:
     checks: Sequence = ()
     knobs: Mapping[str, Knob] = dc_field(default_factory=dict)
     # guard(index, bound wall, monitor) -> an object whose check(sim) raises StabilityError when the
-    # wall's wear has gone wrong; tetwear.stability.Monitor makes one per wall after building.
+    # wall's wear has gone wrong; tetwear.model.stability.Monitor makes one per wall after building.
     guard: Callable | None = None
     # columns: [(stats.csv column, field of its typed stats or f(wall, stats))], in column order.
     columns: Sequence | None = None

@@ -1,4 +1,4 @@
-"""The surface wall's run-time guard (tetwear.stability.Monitor calls it after every chunk of
+"""The surface wall's run-time guard (tetwear.model.stability.Monitor calls it after every chunk of
 steps). Two ways its wear goes wrong, each a StabilityError naming wear.acceleration and its safe
 range:
 
