@@ -69,6 +69,8 @@ nb::dict stats_dict(const TetWall& w) {
       {"fragments", nb::cast(static_cast<int64_t>(w.fragments().size()))},
       {"holes", nb::cast(s.holes)},
       {"hole_events", nb::cast(static_cast<int64_t>(w.hole_events().size()))},
+      {"hole_closings", nb::cast(static_cast<int64_t>(w.hole_closings().size()))},
+      {"cavities", nb::cast(s.cavities)},
       {"components", nb::cast(s.components)},
       {"euler_characteristic", nb::cast(s.euler_characteristic)},
       {"geometry_updates", nb::cast(s.updates)},
@@ -100,6 +102,7 @@ nb::dict hole_dict(const TetHoleEvent& h, const Pose& pose) {
                           {"position_body", nb::cast(arr(h.position))},
                           {"position", nb::cast(arr(pose.to_world(h.position)))},
                           {"holes_after", nb::cast(h.holes_after)},
+                          {"number", nb::cast(h.number)},
                           {"elements", nb::cast(h.elements)}});
 }
 
@@ -118,7 +121,11 @@ std::vector<std::string> event_lines(const TetWall& w) {
                                 fmt("%.4g) m", f.centroid.z(), 0, 0, 0, 0)});
   for (const auto& h : w.hole_events())
     ev.push_back({h.time_s, fmt("t = %.6g s: through-hole %.0f opened at body (%.4g, %.4g, %.4g) m", h.time_s,
-                                double(h.holes_after), h.position.x(), h.position.y(), h.position.z())});
+                                double(h.number), h.position.x(), h.position.y(), h.position.z())});
+  for (const auto& h : w.hole_closings())
+    ev.push_back({h.time_s, fmt("t = %.6g s: through-hole %.0f closed at body (%.4g, %.4g, %.4g) m", h.time_s,
+                                double(h.number), h.position.x(), h.position.y(), h.position.z()) +
+                                fmt(" (%.0f open)", double(h.holes_after), 0, 0, 0, 0)});
   std::stable_sort(ev.begin(), ev.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   std::vector<std::string> out;
   for (auto& e : ev) out.push_back(e.second);
@@ -175,7 +182,12 @@ void bind_tetwall(nb::module_& m) {
         nb::list out;
         for (const auto& h : w.hole_events()) out.append(hole_dict(h, w.pose()));
         return out;
-      }, "through-holes as they opened: time_s, position (world), position_body, holes_after, elements")
+      }, "through-holes as they opened: time_s, position (world), position_body, holes_after, number, elements")
+      .def("hole_closings", [](const TetWall& w) {
+        nb::list out;
+        for (const auto& h : w.hole_closings()) out.append(hole_dict(h, w.pose()));
+        return out;
+      }, "holes that closed again: time_s, position, position_body, holes_after, number (the hole), elements")
       .def("events", &event_lines, "fragments and holes as run-log lines, in time order")
       .def("volume", [](const TetWall& w) {
         std::vector<Vec3> nodes;

@@ -650,6 +650,62 @@ TEST(TetWall, CollapseMatchesDebrisAndRemovalMode) {
   }
 }
 
+// A probe that follows the surface down wears a rim-held plate two elements thick in collapse mode
+// until it breaks through, then keeps wearing the hole's rim. Checked at every update: both
+// balances exact, the guard's window quantities (removed, lost) never negative; every few
+// updates the topology recomputed from scratch (Euler terms, parts, cavities, holes) agrees with
+// the kept one. At the end: a hole is open, hole numbers run 1, 2, ... in opening order, every
+// closing names an opened hole, and holes = openings - closings.
+TEST(TetWall, CollapseBreaksThroughAPlateAndNumbersItsHoles) {
+  const double h = 0.005;
+  BoxMesh m = box_mesh(6, 6, 2, h);
+  TetWallParams pc;
+  pc.mode = TetWallMode::collapse;
+  TetWall w(m.nodes, m.tets, m.rim_faces(), {}, pc);
+  const double v_el = h * h * h / 6.0, r = 0.006;
+  const Vec3 centre(3 * h, 3 * h, 0.0);
+  TetWallStats prev = w.stats();
+  int64_t step_of_hole = -1;
+  double removed_at_hole = 0.0;
+  for (int step = 0; step < 1500 && (step_of_hole < 0 || step < step_of_hole + 300); ++step) {
+    // Lower the probe from above until it overlaps the surface; past the hole it rests on the rim.
+    double z = 2 * h + r + 1e-3;
+    std::vector<WallTouch> t;
+    for (; z > -r; z -= 1e-4) {
+      t.clear();
+      w.touches(Vec3(centre.x(), centre.y(), z), r, t);
+      if (!t.empty()) break;
+    }
+    probe(w, Vec3(centre.x(), centre.y(), z), r, 0.2 * v_el);
+    w.update(step * 1e-3);
+    const TetWallStats s = w.stats();
+    expect_balanced(w);
+    ASSERT_GE(s.removed_volume_m3 - prev.removed_volume_m3, -1e-15 * s.total_debris_m3) << "step " << step;
+    ASSERT_GE(s.lost_debris_m3 - prev.lost_debris_m3, 0.0) << "step " << step;
+    ASSERT_GE(s.holes, 0) << "step " << step;
+    if (step % 25 == 0) ASSERT_EQ(w.verify(false), "") << "step " << step;
+    if (step_of_hole < 0 && s.holes > 0) {
+      step_of_hole = step;
+      removed_at_hole = s.removed_volume_m3;
+    }
+    prev = s;
+  }
+  ASSERT_GE(step_of_hole, 0) << "no hole within 1500 updates";
+  const TetWallStats s = w.stats();
+  EXPECT_GE(s.holes, 1);
+  EXPECT_GT(s.removed_volume_m3, removed_at_hole);  // the hole's rim keeps wearing
+  EXPECT_GT(s.collapse_moves, 0);
+  EXPECT_EQ(w.verify(), "");
+  const auto& opened = w.hole_events();
+  ASSERT_FALSE(opened.empty());
+  for (size_t i = 0; i < opened.size(); ++i) EXPECT_EQ(opened[i].number, static_cast<int>(i + 1));
+  for (const TetHoleEvent& c : w.hole_closings()) {
+    EXPECT_GE(c.number, 1);
+    EXPECT_LE(c.number, static_cast<int>(opened.size()));
+  }
+  EXPECT_EQ(s.holes, static_cast<int64_t>(opened.size() - w.hole_closings().size()));
+}
+
 // --- checkpoints and motion ----------------------------------------------------------------------
 
 TEST(TetWall, SaveLoadIsBitExact) {

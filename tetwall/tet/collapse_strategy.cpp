@@ -355,9 +355,12 @@ void CollapseStrategy::update(double time) {
       }
     }
     if (clamped) ++clamps_;
-    // 4. Validity.
+    // 4. Validity. The move must take volume away: where the faces' normals disagree (a rough
+    // patch, the rim of a hole) the field can leave the live volume as it is or grow it, and the
+    // scale cap would then book a negative removed volume; such faces wear by removal this time.
     std::vector<int> involved;
-    int bad = s > 0.0 ? check_move(moved, affected, s, involved) : 0;
+    int bad = 0;
+    if (s > 0.0) bad = cubic(total, s) < Q ? check_move(moved, affected, s, involved) : 3;
     for (int h = 0; bad == 1 && h < kMaxHalvings; ++h) {
       ++rejected_;
       s *= 0.5;
@@ -367,7 +370,7 @@ void CollapseStrategy::update(double time) {
     if (bad != 0) {
       ++rejected_;
       clear_marks();
-      if (bad == 1) {  // no positive move at all: let the faces wear by removal this time
+      if (bad != 2) {  // no positive move, or none that loses volume: the faces wear by removal this time
         pending_to_accumulators();
         std::vector<int> doomed;
         removals(doomed);

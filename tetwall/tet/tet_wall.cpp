@@ -390,6 +390,7 @@ TetWallStats TetWall::stats() const {
   s.fragment_elements = fragment_elements_;
   s.components = components_;
   s.holes = holes_;
+  s.cavities = cavities_;
   s.euler_characteristic = chi_v_ - chi_e_ + chi_f_ - chi_t_;
   s.updates = updates_;
   s.stale_features = stale_;

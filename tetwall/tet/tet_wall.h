@@ -35,11 +35,15 @@
 // search from the neighbours of each removed tet (tet_wall_topology.cpp), never a whole-mesh sweep.
 //
 // Through-holes: holes = b1 of the live solid X (the union of the closed live tets), a change of
-// the exposed surface's topology: b1 = b0(X) - chi(X), chi = V - E + F - T counted over the
-// simplices of live tets and kept incrementally, b0(X) the parts of X counted through shared nodes
-// (face-connected components that touch at a node or edge are one part of X). X has no cavities
-// (every removed tet is reached from outside through faces), so b2 = 0. A hole event is reported
-// when holes rises in an update, at the centroid of the removed tets that opened it.
+// the exposed surface's topology: b1 = b0(X) - chi(X) + b2(X), chi = V - E + F - T counted over
+// the simplices of live tets and kept incrementally, b0(X) the parts of X counted through shared
+// nodes (face-connected components that touch at a node or edge are one part of X), b2(X) the
+// cavities: regions of removed tets, face-connected through removed tets, that reach neither the
+// mesh boundary nor a removed tet that does (removal mode reaches every tet it removes through
+// faces, so it has none; collapse mode can flatten a tet whose faces are all covered). A hole event
+// is reported when holes rises in an update, at the centroid of the removed tets that opened it,
+// numbered 1, 2, ... in opening order, never reused; when holes falls (a loop of material is cut,
+// or a cavity closes a loop), the most recently opened hole still counted is logged as closed.
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -91,9 +95,9 @@ struct TetHoleEvent {
   double time_s = 0.0;
   Vec3 position = Vec3::Zero();  // centroid of the removed tets that opened it, body frame
   int holes_after = 0;
-  int32_t unused = 0;            // explicit padding: checkpoints write the events as raw bytes, and
-                                 // implicit padding would carry whatever the memory held there
-  int64_t elements = 0;          // removed tets in the cluster that opened it
+  int32_t number = 0;            // 1, 2, ... in the order holes opened, never reused (also fills
+                                 // what would be padding: checkpoints write the events as raw bytes)
+  int64_t elements = 0;          // removed tets in the cluster that opened (or closed) it
 };
 static_assert(sizeof(TetHoleEvent) == 8 + 24 + 4 + 4 + 8, "TetHoleEvent is written as raw bytes: keep it padding-free");
 
@@ -102,7 +106,7 @@ struct TetWallStats {
   double unwearable_debris_m3 = 0, fragment_volume_m3 = 0, fragment_debris_m3 = 0;
   double initial_volume_m3 = 0, live_volume_m3 = 0;
   int64_t live_elements = 0, removed_elements = 0, fragment_elements = 0;
-  int64_t components = 0, holes = 0, euler_characteristic = 0;
+  int64_t components = 0, holes = 0, euler_characteristic = 0, cavities = 0;
   int64_t updates = 0;
   int64_t stale_features = 0;       // deposits on triangles that no longer exist (booked as lost)
   int64_t carry_limit_hits = 0;     // cascades that hit the forwarding bound (excess booked as lost)
@@ -148,6 +152,8 @@ class TetWall : public Wall {
   TetWallStats stats() const;
   const std::vector<TetFragmentEvent>& fragments() const { return fragments_; }
   const std::vector<TetHoleEvent>& hole_events() const { return hole_events_; }
+  // Holes counted before that closed again (number: the hole that closed; holes_after: the count).
+  const std::vector<TetHoleEvent>& hole_closings() const { return hole_closings_; }
   // The live volume mesh for output: all nodes (world frame), live tets, and per live tet the
   // fraction of its original volume that wear has consumed (held debris, plus in collapse mode
   // the volume it lost to node motion).
@@ -182,7 +188,8 @@ class TetWall : public Wall {
   friend class RemovalStrategy;
   friend class CollapseStrategy;
   static constexpr uint8_t kAnchor = 1, kNowear = 2;
-  static constexpr uint32_t kStateVersion = 2;  // 2: the mode's own state after the wall's
+  // 2: the mode's own state after the wall's; 3: cavities, hole numbers and closings
+  static constexpr uint32_t kStateVersion = 3;
 
   // The checkpointed state the modes share, listed once for writing and reading (the mode and the
   // mesh size are written before it, the strategy's own state after it).
@@ -194,6 +201,7 @@ class TetWall : public Wall {
     v(w.total_, w.removed_, w.lost_, w.unwearable_, w.fragment_volume_, w.fragment_debris_);
     v(w.removed_elements_, w.fragment_elements_, w.updates_, w.stale_, w.carry_hits_, w.steps_since_update_);
     v(w.fragments_, w.hole_events_);
+    v(w.dead_parent_, w.dead_outside_, w.cavities_, w.hole_serial_, w.open_holes_, w.hole_closings_);
   }
 
   // removal cascade and carry rule, shared by both modes (tet_wall.cpp)
@@ -207,6 +215,9 @@ class TetWall : public Wall {
   void touch_pairs(int v, int sign);                     // +-1 for every label pair meeting at v
   int64_t solid_components() const;                      // b0 of X: labels joined by touches
   void kill(int t);                       // alive -> dead: topology counters and labels
+  int dead_root(int t);                   // removed-tet regions (cavities): union-find root
+  void dead_join(int a, int b);
+  int64_t count_holes() const { return solid_components() - (chi_v_ - chi_e_ + chi_f_ - chi_t_) + cavities_; }
   void finalize(double time, const std::vector<int>& doomed);
   void resolve_pieces(int removed, double time);
   void remove_fragment(const std::vector<int>& members, double time);
@@ -250,6 +261,13 @@ class TetWall : public Wall {
   std::vector<int> comp_;
   std::vector<int64_t> label_live_, label_anchor_;
   std::vector<double> label_vol0_;
+  // removed tets: union-find of their face-connected regions (-1: live), whether a region reaches
+  // the outside (at its root), and the number of regions that do not (b2)
+  std::vector<int> dead_parent_;
+  std::vector<uint8_t> dead_outside_;
+  int64_t cavities_ = 0;
+  int32_t hole_serial_ = 0;               // numbers given to holes so far
+  std::vector<int32_t> open_holes_;       // numbers of the holes counted now, in opening order
 
   // per-update scratch (not state)
   std::vector<uint8_t> doomed_;
@@ -265,6 +283,7 @@ class TetWall : public Wall {
   double update_time_s_ = 0.0;            // measurement only: not part of the state
   std::vector<TetFragmentEvent> fragments_;
   std::vector<TetHoleEvent> hole_events_;
+  std::vector<TetHoleEvent> hole_closings_;
 
   std::unique_ptr<WearStrategy> strategy_;  // last: it refers to the members above
 };

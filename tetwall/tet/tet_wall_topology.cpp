@@ -20,10 +20,15 @@
 //   largest piece (by original volume) stays and the others are fragments. A fragment that is the
 //   still-growing rest is searched to the end before it is removed.
 //
-//   Holes. holes = b1 of the live solid X = b0(X) - chi(X), chi = V - E + F - T over the simplices
-//   of live tets (counts of live tets per node and edge say which are still there). X has no
-//   cavities: every removed tet is reached from outside through faces (debris arrives through
-//   exposed faces and is carried through faces; fragments leave whole), so b2 = 0. b0(X) counts
+//   Holes. holes = b1 of the live solid X = b0(X) - chi(X) + b2(X), chi = V - E + F - T over the
+//   simplices of live tets (counts of live tets per node and edge say which are still there).
+//   b2(X) counts cavities: the open space of removed tets is connected across a face whose two
+//   tets are both removed (across an edge or a node only if every tet around it is removed, and
+//   then also across faces), so its regions are the face-connected regions of removed tets, and a
+//   region is a cavity unless it has a face on the mesh boundary. They are kept by a union-find
+//   as tets die. In removal mode every removed tet is reached from outside through faces (debris
+//   arrives through exposed faces and is carried through faces; fragments leave whole), so b2 = 0;
+//   collapse mode can flatten and remove a tet all of whose faces are covered. b0(X) counts
 //   parts through shared nodes: the face-connected labels, joined where two labels have live tets
 //   at a common node (kept as a small list of touching label pairs, usually empty). Gluing at
 //   pinches matters: X itself is the solid, and by Alexander duality b1(X) = b1 of the space
@@ -141,7 +146,29 @@ void TetWall::init_topology() {
   components_ = n;
   touches_.clear();
   for (int v = 0; v < n_nodes; ++v) touch_pairs(v, +1);
-  holes_ = solid_components() - (chi_v_ - chi_e_ + chi_f_ - chi_t_);
+  dead_parent_.assign(m, -1);
+  dead_outside_.assign(m, 0);
+  cavities_ = 0;
+  holes_ = count_holes();
+}
+
+int TetWall::dead_root(int t) {
+  while (dead_parent_[t] != t) {
+    dead_parent_[t] = dead_parent_[dead_parent_[t]];
+    t = dead_parent_[t];
+  }
+  return t;
+}
+
+void TetWall::dead_join(int a, int b) {
+  a = dead_root(a);
+  b = dead_root(b);
+  if (a == b) return;
+  const int closed_before = !dead_outside_[a] + !dead_outside_[b];
+  if (b < a) std::swap(a, b);
+  dead_parent_[b] = a;
+  dead_outside_[a] = dead_outside_[a] | dead_outside_[b];
+  cavities_ += !dead_outside_[a] - closed_before;
 }
 
 void TetWall::label_add(int label, int64_t n, int64_t anchors, double vol0) {
@@ -184,36 +211,58 @@ void TetWall::kill(int t) {
   for (int e : tet_edges_[t])
     if (--edge_live_[e] == 0) --chi_e_;
   label_add(L, -1, -static_cast<int64_t>(anchored_[t]), -vol0_[t]);
+  // Its open space: a region of its own, joined to the removed neighbours' and to the outside.
+  dead_parent_[t] = t;
+  dead_outside_[t] = 0;
+  ++cavities_;
+  for (int k = 0; k < 4; ++k) {
+    const int nb = adj_[t][k];
+    if (nb < 0) {
+      const int r = dead_root(t);
+      if (!dead_outside_[r]) {
+        dead_outside_[r] = 1;
+        --cavities_;
+      }
+    } else if (!alive_[nb]) {
+      dead_join(t, nb);
+    }
+  }
   killed_.push_back(t);
 }
 
 void TetWall::finalize(double time, const std::vector<int>& doomed) {
   const int64_t holes_before = holes_;
   int64_t cur = holes_before;
-  std::vector<int> opener;  // the tet that raised holes to each level above holes_before
+  // The tets that raised holes to each level above holes_before, and that lowered it to each level
+  // below; a rise and a fall in the same update cancel.
+  std::vector<int> opener, closer;
   for (int t : doomed) {
     if (!alive_[t]) continue;  // left with a fragment at an earlier stage
     kill(t);
     resolve_pieces(t, time);
-    const int64_t h = solid_components() - (chi_v_ - chi_e_ + chi_f_ - chi_t_);
+    const int64_t h = count_holes();
     while (h > cur) {
       if (cur >= holes_before) opener.push_back(t);
+      else if (!closer.empty()) closer.pop_back();
       ++cur;
     }
     while (h < cur) {
       --cur;
-      if (cur >= holes_before && !opener.empty()) opener.pop_back();
+      if (cur >= holes_before) {
+        if (!opener.empty()) opener.pop_back();
+      } else {
+        closer.push_back(t);
+      }
     }
   }
   holes_ = cur;
 
   // A hole's place: the volume-weighted centroid of the tets removed in this update that are
-  // face-connected (through removed tets) to the one that opened it.
-  if (!opener.empty()) {
+  // face-connected (through removed tets) to the one that opened (or closed) it.
+  if (!opener.empty() || !closer.empty()) {
     const uint32_t in_set = next_epoch();
     for (int t : killed_) visit_epoch_[t] = in_set;
-    int level = static_cast<int>(holes_before);
-    for (int start : opener) {
+    auto place = [&](int start, TetHoleEvent& ev) {
       const uint32_t seen = next_epoch();  // (a wrap here would only shrink the cluster)
       std::vector<int> stack{start};
       Vec3 c = Vec3::Zero();
@@ -232,11 +281,27 @@ void TetWall::finalize(double time, const std::vector<int>& doomed) {
             stack.push_back(nb);
           }
       }
-      TetHoleEvent ev;
       ev.time_s = time;
       ev.position = c / vsum;
-      ev.holes_after = ++level;
       ev.elements = count;
+    };
+    int level = static_cast<int>(holes_before);
+    for (int start : closer) {
+      TetHoleEvent ev;
+      place(start, ev);
+      ev.holes_after = --level;
+      if (!open_holes_.empty()) {
+        ev.number = open_holes_.back();
+        open_holes_.pop_back();
+      }
+      hole_closings_.push_back(ev);
+    }
+    for (int start : opener) {
+      TetHoleEvent ev;
+      place(start, ev);
+      ev.holes_after = ++level;
+      ev.number = ++hole_serial_;
+      open_holes_.push_back(ev.number);
       hole_events_.push_back(ev);
     }
   }
@@ -516,7 +581,34 @@ std::string TetWall::verify(bool embedding) const {
   const int64_t solid = tt - joins;
   if (solid != solid_components())
     note("parts through shared nodes " + std::to_string(solid) + " kept as " + std::to_string(solid_components()));
-  if (holes_ != solid - (v - e + f - tt)) note("holes out of date");
+  // Cavities from scratch: removed tets not reached from the mesh boundary through removed tets.
+  int64_t cavities = 0;
+  {
+    std::vector<uint8_t> seen(tet_count(), 0);
+    std::vector<int> stack;
+    auto flood = [&](int start) {
+      seen[start] = 1;
+      stack.push_back(start);
+      while (!stack.empty()) {
+        const int t = stack.back();
+        stack.pop_back();
+        for (int nb : adj_[t])
+          if (nb >= 0 && !alive_[nb] && !seen[nb]) {
+            seen[nb] = 1;
+            stack.push_back(nb);
+          }
+      }
+    };
+    for (int t = 0; t < tet_count(); ++t)
+      if (!alive_[t] && !seen[t] && std::find(adj_[t].begin(), adj_[t].end(), -1) != adj_[t].end()) flood(t);
+    for (int t = 0; t < tet_count(); ++t)
+      if (!alive_[t] && !seen[t]) {
+        ++cavities;
+        flood(t);
+      }
+  }
+  if (cavities != cavities_) note("cavities " + std::to_string(cavities) + " kept as " + std::to_string(cavities_));
+  if (holes_ != solid - (v - e + f - tt) + cavities) note("holes out of date");
   std::vector<int> comp;
   const int n = tet_components(adj_, alive_, comp);
   if (n != components_) note("components " + std::to_string(n) + " kept as " + std::to_string(components_));
