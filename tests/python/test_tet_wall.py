@@ -211,20 +211,26 @@ def test_fresh_faces_do_not_kick(cubes, radius):
 
 # --- thin plate under a focused stream -----------------------------------------------------------
 
-def test_thin_plate_first_hole_where_and_when_the_stream_says():
+@pytest.mark.parametrize("mode", ["remove", "collapse"])
+def test_thin_plate_first_hole_where_and_when_the_stream_says(mode):
     """A rim-held plate 2 elements thick (T = 4 mm, h = 2 mm) under a focused oblique stream. From
     the engine's contact records the debris is binned on the top face (bins of h x h): the local
     wear depth D(x, t) = debris / bin area. The first through-hole must open where the stream's
     debris lands (within its RMS spread plus one element of the debris-weighted centre) and at a
     time when the deepest bin's D lies within T -/+ h: whole elements are removed, so the depth at
-    which a chain of elements through the plate is gone is resolved to one element size."""
+    which a chain of elements through the plate is gone is resolved to one element size (collapse
+    mode moves the surface by the debris, so it resolves the depth at least as well). The run then
+    goes on for 20 ms: the hole stays open and grows (the removed volume rises), the balance stays
+    exact, and hole numbers run 1, 2, ... in opening order. (The stream lands 5 mm from the rim:
+    some 35 ms after opening, in both modes, the hole has grown into the rim and is a notch, no
+    longer a hole, and is logged as closed.)"""
     h, nz, L = 0.002, 2, 0.04
     T = nz * h
     n = int(round(L / h))
     nodes, tets = box_mesh(n, n, nz, h, origin=(-L / 2, -L / 2, 0.0))
     rim = faces_where(nodes, tets, lambda p: np.any([np.all(np.abs(p[:, :, ax] - s * L / 2) < 1e-12, axis=1)
                                                      for ax in (0, 1) for s in (-1, 1)], axis=0))
-    w = c.TetWall(nodes, tets, rim)
+    w = c.TetWall(nodes, tets, rim, mode=mode)
     sim = simulation(tc=5e-4, restitution=0.3, friction=0.3)
     sim.add_wall(w)
     sim.add_inserter(c.BoxInserter((-0.002, -0.002, T + 0.01), (0.002, 0.002, T + 0.02), 0.0015, 0.0015,
@@ -268,6 +274,16 @@ def test_thin_plate_first_hole_where_and_when_the_stream_says():
     assert_balanced(w)
     assert w.verify(False) == ""
     assert any("through-hole 1 opened" in e for e in w.events())
+    removed_at_hole = w.stats()["removed_volume_m3"]
+    while sim.time < hole["time_s"] + 0.02:
+        sim.step()
+    s = w.stats()
+    assert s["holes"] >= 1
+    assert s["removed_volume_m3"] > removed_at_hole
+    assert [e["number"] for e in w.hole_events()] == list(range(1, len(w.hole_events()) + 1))
+    assert s["holes"] == len(w.hole_events()) - len(w.hole_closings())
+    assert_balanced(w)
+    assert w.verify(False) == ""
 
 
 # --- extremes ------------------------------------------------------------------------------------
@@ -341,3 +357,34 @@ def test_checkpoint_resumes_bit_exactly(mode):
     assert a_wall.stats()["removed_elements"] > 0
     assert a_wall.save_state() == b_wall.save_state()
     assert a_sim.save_state() == b_sim.save_state()
+
+
+# --- the demo in collapse mode --------------------------------------------------------------------
+
+def test_demo_breaks_through_in_collapse_mode():
+    """The demo's sheet (python/tetwear/scenes/demo.toml) in collapse mode, its wear accelerated 4x
+    (a = 1.6e9 instead of 4e8) so that the breakthrough comes within a short run; the stability guard
+    checks every chunk as in `tetwear run`. A hole must open near the stream's centre line (within
+    15 mm, as in the removal-mode demo test), stay open and keep growing to the end (t = 0.2 s), with
+    no guard stop, hole numbers 1, 2, ... and the debris balance exact to 1e-12."""
+    from tetwear.stability import Monitor
+    scene = Scene.from_toml(REPO / "python/tetwear/scenes/demo.toml").with_overrides(
+        {"walls[0].mode": "collapse", "wear.acceleration": 1.6e9})
+    model = scene.build(threads=1)
+    monitor = Monitor(model)
+    w = model.walls[0]
+    removed_at_hole = None
+    while model.sim.time < 0.2:
+        model.run_steps(1000)
+        monitor.check()
+        s = w.stats()
+        if removed_at_hole is None and s["holes"] > 0:
+            removed_at_hole = s["removed_volume_m3"]
+    assert removed_at_hole is not None, "no hole by t = 0.2 s"
+    s = w.stats()
+    assert s["holes"] >= 1
+    assert s["removed_volume_m3"] > removed_at_hole
+    first = w.hole_events()[0]
+    assert np.hypot(*first["position_body"][:2]) < 0.015
+    assert [e["number"] for e in w.hole_events()] == list(range(1, len(w.hole_events()) + 1))
+    assert abs(s["balance_residual_m3"]) <= 1e-12 * s["debris_received_m3"]

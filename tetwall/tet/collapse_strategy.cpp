@@ -16,14 +16,19 @@
 //     they carry, and what that cannot pay is a debt the next debris repays (never more than one
 //     tet's remaining volume per degenerate tet). Their leftover debris carries behind them as in
 //     removal mode, onto the faces they uncover.
-//  4. Validity (validity_checks.cpp, CGAL exact predicates): every changed tet keeps a positive
-//     orientation (the clamp ensures it; the exact test guards against rounding: such a move is
-//     halved), and no moved exposed triangle intersects any exposed triangle near it (the
-//     surface's grid). A move that would make the surface pass through itself -- a pit bottom
-//     reaching a face uncovered below it, the material between already gone -- is not made: the
-//     moved nodes of the intersecting triangles are held still for the rest of the update and the
-//     move is recomputed without them. Debris on a face none of whose nodes may move wears by
-//     whole-element removal of its tet instead (the removal-mode accumulator and cascade).
+//  4. Validity (check_move; predicates in validity_checks.cpp: plain doubles where their rounding
+//     cannot change the answer, CGAL's exact predicates otherwise): the move must lose volume
+//     (the cubic at s below zero), every changed tet keeps a positive orientation (the clamp
+//     ensures it; the exact test guards against rounding: such a move is halved), and no moved
+//     exposed triangle intersects another moved one or an unmoved exposed triangle near it (the
+//     surface's grid, queried per moved triangle: only the moved nodes' star is looked at). A move
+//     that would make the surface pass through itself -- a pit bottom reaching a face uncovered
+//     below it, the material between already gone -- is not made: the moved nodes of the
+//     intersecting triangles are held still for the rest of the update and the move is recomputed
+//     without them, at most twice; after that, and for a move that would not lose volume, the
+//     pending debris wears by whole-element removal this update (the removal-mode accumulator,
+//     cascade and carry rule, with its lost-debris booking where nothing is behind). Debris on a
+//     face none of whose nodes may move wears by removal of its tet in the same way.
 // Sub-iterations repeat while debris is pending and the previous move was clamped, at most 64 per
 // update; what remains stays pending (held) for the next update.
 #include <algorithm>
@@ -39,6 +44,7 @@ namespace tw {
 namespace {
 
 constexpr int kMaxSubIterations = 64;
+constexpr int kMaxIntersectionRetries = 2;
 constexpr int kMaxHalvings = 8;
 constexpr double kScaleCap = 4.0;  // never move more than 4x the first-order displacement
 
@@ -189,58 +195,103 @@ void CollapseStrategy::pending_to_accumulators() {
   pending_faces_.clear();
 }
 
+// Local and filtered: only the tets around the moved nodes and the exposed triangles at them are
+// tested, each moved triangle against the others and against the unmoved triangles the surface's
+// grid finds within its bounding ball; boxes first, then triangles_intersect (plain-double filters,
+// CGAL's exact predicates only where those cannot decide). Nothing scans the whole surface.
 int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vector<int>& affected, double s,
-                        std::vector<int>& involved) {
+                                 std::vector<int>& involved) {
   auto pos = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? Vec3(w_.nodes_[v] + s * disp_[v]) : w_.nodes_[v]; };
   for (int t : affected) {
     const Tet& e = w_.tets_[t];
     if (exact_tet_orientation(pos(e[0]), pos(e[1]), pos(e[2]), pos(e[3])) <= 0) return 1;
   }
-  // Moved triangles first, then every exposed triangle near any of them in their moved position
-  // (the surface's grid, queried with each moved triangle's bounding ball).
-  std::vector<int> tris;
+  const TriangleMesh& mesh = w_.mesh_;
+  std::vector<int>& tris = scratch_tris_;
+  tris.clear();
   for (int v : moved)
-    for (int id : w_.mesh_.triangles_at(v)) tris.push_back(id);
+    for (int id : mesh.triangles_at(v)) tris.push_back(id);
   std::sort(tris.begin(), tris.end());
   tris.erase(std::unique(tris.begin(), tris.end()), tris.end());
   const int n_moved = static_cast<int>(tris.size());
-  std::vector<int> around;
+  // Local corner list: each node once, moved nodes at their new position.
+  if (local_of_.size() != w_.nodes_.size()) local_of_.assign(w_.nodes_.size(), -1);
+  std::vector<Vec3>& pts = scratch_pts_;
+  std::vector<int>& used = scratch_used_;
+  pts.clear();
+  used.clear();
+  auto local = [&](int v) {
+    if (local_of_[v] < 0) {
+      local_of_[v] = static_cast<int>(pts.size());
+      pts.push_back(pos(v));
+      used.push_back(v);
+    }
+    return local_of_[v];
+  };
+  struct Box {
+    Vec3 lo, hi;
+  };
+  auto box_of = [&](const Vec3i& f) {
+    Box b{pts[f[0]], pts[f[0]]};
+    for (int q = 1; q < 3; ++q) {
+      b.lo = b.lo.cwiseMin(pts[f[q]]);
+      b.hi = b.hi.cwiseMax(pts[f[q]]);
+    }
+    return b;
+  };
+  auto overlap = [](const Box& a, const Box& b) {
+    return (a.lo.array() <= b.hi.array()).all() && (b.lo.array() <= a.hi.array()).all();
+  };
+  std::vector<Vec3i>& loc = scratch_loc_;
+  std::vector<Box> boxes(n_moved);
+  loc.resize(n_moved);
   for (int i = 0; i < n_moved; ++i) {
-    const Vec3i& f = w_.mesh_.triangle(tris[i]);
-    const Vec3 a = pos(f[0]), b = pos(f[1]), c = pos(f[2]);
+    const Vec3i& f = mesh.triangle(tris[i]);
+    loc[i] = Vec3i(local(f[0]), local(f[1]), local(f[2]));
+    boxes[i] = box_of(loc[i]);
+  }
+  std::vector<std::pair<int, int>> pairs;  // (global triangle ids)
+  constexpr size_t kMaxPairs = 64;
+  // Moved against moved: every pair of overlapping boxes once (sweep along x: O(n log n) plus the
+  // overlaps, where all pairs would cost n^2 / 2 box tests for the thousands of triangles one
+  // update can move under a loaded bed).
+  std::vector<int>& order = scratch_order_;
+  order.resize(n_moved);
+  for (int i = 0; i < n_moved; ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return boxes[a].lo.x() < boxes[b].lo.x(); });
+  for (int oi = 0; oi < n_moved && pairs.size() < kMaxPairs; ++oi) {
+    const int i = order[oi];
+    for (int oj = oi + 1; oj < n_moved && pairs.size() < kMaxPairs; ++oj) {
+      const int j = order[oj];
+      if (boxes[j].lo.x() > boxes[i].hi.x()) break;
+      if (overlap(boxes[i], boxes[j]) && triangles_intersect(pts, loc[i], loc[j])) pairs.push_back({tris[i], tris[j]});
+    }
+  }
+  // Moved against the unmoved triangles near each.
+  std::vector<int>& around = scratch_around_;
+  for (int i = 0; i < n_moved && pairs.size() < kMaxPairs; ++i) {
+    const Vec3 a = pts[loc[i][0]], b = pts[loc[i][1]], c = pts[loc[i][2]];
     const Vec3 m = (a + b + c) / 3.0;
     const double r = std::sqrt(std::max({(a - m).squaredNorm(), (b - m).squaredNorm(), (c - m).squaredNorm()}));
-    w_.mesh_.grid().query(m, r, [&](int id) {
-      if (w_.mesh_.alive(id)) around.push_back(id);
+    around.clear();
+    mesh.grid().query(m, r, [&](int id) {
+      if (mesh.alive(id) && !std::binary_search(tris.begin(), tris.begin() + n_moved, id)) around.push_back(id);
     });
+    for (int id : around) {
+      const Vec3i& f = mesh.triangle(id);
+      const Vec3i g(local(f[0]), local(f[1]), local(f[2]));
+      if (overlap(boxes[i], box_of(g)) && triangles_intersect(pts, loc[i], g)) {
+        pairs.push_back({tris[i], id});
+        if (pairs.size() >= kMaxPairs) break;
+      }
+    }
   }
-  std::sort(around.begin(), around.end());
-  around.erase(std::unique(around.begin(), around.end()), around.end());
-  for (int id : around)
-    if (!std::binary_search(tris.begin(), tris.begin() + n_moved, id)) tris.push_back(id);
-  // Compact soup with local node indices.
-  std::vector<Vec3> pts;
-  std::vector<Vec3i> soup;
-  soup.reserve(tris.size());
-  std::vector<std::pair<int, int>> map;  // node -> local, sorted
-  auto local = [&](int v) {
-    auto it = std::lower_bound(map.begin(), map.end(), std::make_pair(v, -1));
-    if (it != map.end() && it->first == v) return it->second;
-    const int id = static_cast<int>(pts.size());
-    pts.push_back(pos(v));
-    map.insert(it, {v, id});
-    return id;
-  };
-  for (int id : tris) {
-    const Vec3i& f = w_.mesh_.triangle(id);
-    soup.push_back(Vec3i(local(f[0]), local(f[1]), local(f[2])));
-  }
-  std::vector<std::pair<int, int>> pairs;
-  if (count_soup_intersections(pts, soup, n_moved, 64, &pairs) == 0) return 0;
-  for (const auto& [i, j] : pairs)
-    for (int id : {tris[i], tris[j]})
+  for (int v : used) local_of_[v] = -1;
+  if (pairs.empty()) return 0;
+  for (const auto& [x, y] : pairs)
+    for (int id : {x, y})
       for (int q = 0; q < 3; ++q) {
-        const int v = w_.mesh_.triangle(id)[q];
+        const int v = mesh.triangle(id)[q];
         if (node_mark_[v] >= 0) involved.push_back(v);
       }
   return 2;
@@ -263,6 +314,7 @@ void CollapseStrategy::update(double time) {
     std::vector<int> doomed;
     removals(doomed);
   }
+  int retries = 0;
   for (int iter = 0; iter < kMaxSubIterations; ++iter) {
     pay_debt();
     tidy_pending();
@@ -370,7 +422,11 @@ void CollapseStrategy::update(double time) {
     if (bad != 0) {
       ++rejected_;
       clear_marks();
-      if (bad != 2) {  // no positive move, or none that loses volume: the faces wear by removal this time
+      // No positive move, none that loses volume, or a surface still passing through itself after
+      // kMaxIntersectionRetries recomputations: the faces wear by removal this time (each retry
+      // costs a whole pass, and a rough surface would otherwise retry up to kMaxSubIterations
+      // times per update).
+      if (bad != 2 || ++retries > kMaxIntersectionRetries) {
         pending_to_accumulators();
         std::vector<int> doomed;
         removals(doomed);

@@ -37,7 +37,8 @@ class CollapseStrategy final : public WearStrategy {
   void tidy_pending();
   void pending_to_accumulators();
   // 0: valid; 1: a changed tet would not be positive; 2: the moved surface would intersect the
-  // surface (involved gets the moved nodes of the intersecting triangles).
+  // surface (involved gets the moved nodes of the intersecting triangles). (update() uses 3 for a
+  // move that would not lose volume.)
   int check_move(const std::vector<int>& moved, const std::vector<int>& affected, double s,
                  std::vector<int>& involved);
 
@@ -52,6 +53,10 @@ class CollapseStrategy final : public WearStrategy {
   std::vector<Vec3> disp_;                // per node displacement of this move
   std::vector<int> node_mark_;            // per node local index, -1 when unused
   std::vector<uint8_t> blocked_;          // nodes held still for the rest of an update
+  std::vector<int> local_of_;             // check_move: node -> corner index, -1 when unused
+  std::vector<int> scratch_tris_, scratch_used_, scratch_around_, scratch_order_;
+  std::vector<Vec3> scratch_pts_;
+  std::vector<Vec3i> scratch_loc_;
 };
 
 }  // namespace tw

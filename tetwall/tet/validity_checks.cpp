@@ -5,6 +5,7 @@
 #include <CGAL/box_intersection_d.h>
 
 #include <algorithm>
+#include <cmath>
 
 namespace tw {
 
@@ -17,9 +18,40 @@ using Triangle = K::Triangle_3;
 
 Point P(const Vec3& x) { return Point(x.x(), x.y(), x.z()); }
 
+// Sign of det[b-a, c-a, d-a] in plain doubles when the rounding error cannot change it, else 0
+// ("not sure": the caller asks CGAL). The bound is the determinant's permanent (the same sum with
+// every term's absolute value) times 1e-13, over 400 times Shewchuk's static bound for orient3d
+// ((7 + 56 eps) eps, J. R. Shewchuk 1997, "Adaptive precision floating-point arithmetic and fast
+// robust geometric predicates", Discrete Comput. Geom. 18:305), which covers the rounding of the
+// differences and of the products.
+int fast_orientation(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  const double bx = b.x() - a.x(), by = b.y() - a.y(), bz = b.z() - a.z();
+  const double cx = c.x() - a.x(), cy = c.y() - a.y(), cz = c.z() - a.z();
+  const double dx = d.x() - a.x(), dy = d.y() - a.y(), dz = d.z() - a.z();
+  const double m1 = cy * dz - cz * dy, m2 = cz * dx - cx * dz, m3 = cx * dy - cy * dx;
+  const double det = bx * m1 + by * m2 + bz * m3;
+  const double perm = std::abs(bx) * (std::abs(cy * dz) + std::abs(cz * dy)) +
+                      std::abs(by) * (std::abs(cz * dx) + std::abs(cx * dz)) +
+                      std::abs(bz) * (std::abs(cx * dy) + std::abs(cy * dx));
+  const double bound = 1e-13 * perm;
+  if (det > bound) return 1;
+  if (det < -bound) return -1;
+  return 0;
+}
+
+// True when the points p[0..n) lie certainly strictly on one side of the plane (a, b, c).
+bool certainly_one_side(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3* p, int n) {
+  const int s0 = fast_orientation(a, b, c, p[0]);
+  if (s0 == 0) return false;
+  for (int i = 1; i < n; ++i)
+    if (fast_orientation(a, b, c, p[i]) != s0) return false;
+  return true;
+}
+
 }  // namespace
 
 int exact_tet_orientation(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  if (const int s = fast_orientation(a, b, c, d)) return s;
   switch (CGAL::orientation(P(a), P(b), P(c), P(d))) {
     case CGAL::POSITIVE: return 1;
     case CGAL::NEGATIVE: return -1;
@@ -38,6 +70,23 @@ bool triangles_intersect(const std::vector<Vec3>& pts, const Vec3i& h, const Vec
         ++n_shared;
       }
   if (n_shared >= 3) return true;  // the same triangle twice
+  // Filters in plain doubles (certain answers only; the exact tests below decide the rest).
+  {
+    const Vec3 H[3] = {pts[h[0]], pts[h[1]], pts[h[2]]}, G[3] = {pts[g[0]], pts[g[1]], pts[g[2]]};
+    if (n_shared == 2) {
+      // Not coplanar: no fold.
+      const Vec3 s = G[3 - gs[0] - gs[1]];
+      if (fast_orientation(H[0], H[1], H[2], s) != 0) return false;
+    } else if (n_shared == 1) {
+      // Each triangle's opposite edge lies strictly on one side of the other's plane.
+      const int i = hs[0], j = gs[0];
+      const Vec3 eg[2] = {G[(j + 1) % 3], G[(j + 2) % 3]}, eh[2] = {H[(i + 1) % 3], H[(i + 2) % 3]};
+      if (certainly_one_side(H[0], H[1], H[2], eg, 2) && certainly_one_side(G[0], G[1], G[2], eh, 2)) return false;
+    } else {
+      // Separating plane: one triangle's plane has the other strictly on one side.
+      if (certainly_one_side(H[0], H[1], H[2], G, 3) || certainly_one_side(G[0], G[1], G[2], H, 3)) return false;
+    }
+  }
   if (n_shared == 2) {
     // Shared edge (p, q), third vertices r (of h) and s (of g): they intersect only if they are
     // coplanar and s lies on r's side of the edge, i.e. the two triangles fold onto each other.
