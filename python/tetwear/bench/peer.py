@@ -382,6 +382,9 @@ def _run(args, cases, exe, folder: Path) -> int:
             elif exe is not None:
                 res[code] = run_liggghts(exe, script, cores, args.settle_steps, args.steps)
         results[name] = res
+        # Progress on stderr: a full run takes many minutes; stdout stays one table or one JSON object.
+        done = ", ".join(f"{code} {r['seconds']:.3g} s" for code, r in res.items())
+        print(f"bench peer: {name} done ({done} elapsed for the timed steps)", file=sys.stderr, flush=True)
 
     figures = {"liggghts_ran": exe is not None, "settle_steps": args.settle_steps, "timed_steps": args.steps,
                "cpu_model": _cpu_model()}
