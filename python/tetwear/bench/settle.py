@@ -5,6 +5,7 @@ The settle scene is reused by other benchmarks (build_settle_scene), which swap 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -84,10 +85,14 @@ def run(args) -> int:
     n = len(sim.particles)
     counts = [args.threads] + ([args.vs_threads] if args.vs_threads else [])
     best = {t: float("inf") for t in counts}
+    best_cpu = math.inf
     for _ in range(args.repeats):  # interleaved: both thread counts see the same machine load
         for t in counts:
             sim.set_threads(t)
+            c0 = time.thread_time()
             best[t] = min(best[t], timed_steps(sim, args.steps))
+            if t == 1 == args.threads:
+                best_cpu = min(best_cpu, time.thread_time() - c0)
     seconds = best[args.threads]
     rate = n * args.steps / seconds
     figures = {
@@ -104,6 +109,12 @@ def run(args) -> int:
         ("throughput", rate, "particle-steps/s"),
         ("step time", figures["ms_per_step"], "ms"),
     ]
+    if math.isfinite(best_cpu):
+        # One thread: the engine steps in the calling thread, so its CPU time leaves out the time spent
+        # waiting for a core on a machine with more runnable jobs than cores (elapsed time counts it).
+        figures["particle_steps_per_s_cpu"] = n * args.steps / best_cpu
+        figures["cpu_ms_per_step"] = 1e3 * best_cpu / args.steps
+        rows.append(("throughput (CPU time)", figures["particle_steps_per_s_cpu"], "particle-steps/s"))
     if args.vs_threads:
         m = args.vs_threads
         other = n * args.steps / best[m]
