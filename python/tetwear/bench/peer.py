@@ -363,6 +363,9 @@ def run(args) -> int:
     folder.mkdir(parents=True, exist_ok=True)
     try:
         return _run(args, cases, exe, folder)
+    except RuntimeError as e:   # LIGGGHTS or mpirun failed: say which case and how
+        print(f"bench peer: {e}", file=sys.stderr)
+        return 1
     finally:
         if not args.keep:
             shutil.rmtree(folder, ignore_errors=True)
