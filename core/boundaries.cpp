@@ -12,6 +12,7 @@ void BoxInserter::save_state(StateWriter& w) const {
   w.put(owed);
   w.put(inserted);
   w.put(started);
+  if (max_failed >= 0) w.put(pending_radius);  // only in that mode: older checkpoints stay readable
 }
 
 void BoxInserter::load_state(StateReader& r) {
@@ -21,6 +22,7 @@ void BoxInserter::load_state(StateReader& r) {
   owed = r.get<double>();
   inserted = r.get<int64_t>();
   started = r.get<bool>();
+  if (max_failed >= 0) pending_radius = r.get<double>();
 }
 
 }  // namespace tw

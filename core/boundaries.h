@@ -2,6 +2,7 @@
 // Domain boundaries: periodic axes, box insertion, deletion half-spaces.
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -38,13 +39,25 @@ struct PeriodicAxes {
 // Inserts spheres with radii uniform in [r_min, r_max] at random non-overlapping positions in a box.
 //  rate_per_s == 0: fill until full, every step (a fresh try each step while there is room)
 //  rate_per_s > 0:  that many per second (fractional counts accumulate), as long as there is room.
+// How a step tries, two ways:
+//  max_failed < 0 (default): up to attempts_per_step tries, each with a freshly drawn radius. In a
+//    crowded box a small sphere fits more often than a large one, so redrawing after a failure
+//    favours small spheres: a box kept full this way holds and feeds spheres whose mean volume is
+//    well below that of the uniform distribution (0.76 of it in the screen scene).
+//  max_failed >= 0: MercuryDPM's InsertionBoundary::checkBoundaryBeforeTimeStep. A drawn sphere keeps
+//    its radius until it is placed (also across steps), and the step goes on placing spheres until
+//    max_failed + 1 successive tries have failed, so the inserted radii stay uniform.
+// centres_in_box: the centre is drawn uniformly in the box, as MercuryDPM's CubeInsertionBoundary
+// does (a sphere may stick out of the box by its radius); otherwise the whole sphere lies inside.
 struct BoxInserter {
   Vec3 lo, hi;
   double radius_min_m = 0.01, radius_max_m = 0.01;
   double density_kg_m3 = 1000.0;
   double rate_per_s = 0.0;
   int64_t max_particles = -1;     // stop after inserting this many (-1: no limit)
-  int attempts_per_step = 100;    // random placements tried per step before giving up
+  int attempts_per_step = 100;    // max_failed < 0: random placements tried per step before giving up
+  int max_failed = -1;            // >= 0: place until max_failed + 1 successive failures (see above)
+  bool centres_in_box = false;    // draw centres in the box (else whole spheres inside it)
   Vec3 initial_velocity = Vec3::Zero();
   uint64_t seed = 1;
 
@@ -53,6 +66,7 @@ struct BoxInserter {
   double owed = 0.0;              // fractional particles owed by the rate
   int64_t inserted = 0;
   bool started = false;
+  double pending_radius = 0.0;    // max_failed >= 0: radius of the sphere not yet placed (0: none)
 
   // How many spheres this step of length dt asks for (accrues the rate's fractional debt). Zero
   // means the caller can skip the search for room altogether.
@@ -78,6 +92,8 @@ inline int BoxInserter::due(double dt) {
   if (rate_per_s > 0.0) {
     owed += rate_per_s * dt;
     want = static_cast<int>(owed);
+  } else if (max_failed >= 0) {
+    want = std::numeric_limits<int>::max();  // fill: until max_failed + 1 successive failures
   } else {
     want = attempts_per_step;  // fill: as many as fit
   }
@@ -90,16 +106,36 @@ int BoxInserter::insert(Particles& p, int want, double dt, Overlaps&& overlaps) 
   if (!started) { rng.seed(seed); started = true; }
   int done = 0;
   std::uniform_real_distribution<double> u(0.0, 1.0);
-  for (int attempt = 0; attempt < attempts_per_step && done < want; ++attempt) {
-    const double r = radius_min_m + (radius_max_m - radius_min_m) * u(rng);
+  auto centre = [&](double r) {
     Vec3 x;
     for (int a = 0; a < 3; ++a) {
-      const double span = hi[a] - lo[a] - 2 * r;
-      x[a] = span > 0 ? lo[a] + r + span * u(rng) : 0.5 * (lo[a] + hi[a]);
+      if (centres_in_box) {
+        x[a] = lo[a] + (hi[a] - lo[a]) * u(rng);
+      } else {
+        const double span = hi[a] - lo[a] - 2 * r;
+        x[a] = span > 0 ? lo[a] + r + span * u(rng) : 0.5 * (lo[a] + hi[a]);
+      }
     }
-    if (overlaps(x, r)) continue;
-    p.add(x, r, density_kg_m3, initial_velocity);
-    ++done;
+    return x;
+  };
+  if (max_failed < 0) {
+    for (int attempt = 0; attempt < attempts_per_step && done < want; ++attempt) {
+      const double r = radius_min_m + (radius_max_m - radius_min_m) * u(rng);
+      const Vec3 x = centre(r);
+      if (overlaps(x, r)) continue;
+      p.add(x, r, density_kg_m3, initial_velocity);
+      ++done;
+    }
+  } else {
+    for (int failed = 0; done < want && failed <= max_failed;) {
+      if (!(pending_radius > 0)) pending_radius = radius_min_m + (radius_max_m - radius_min_m) * u(rng);
+      const Vec3 x = centre(pending_radius);
+      if (overlaps(x, pending_radius)) { ++failed; continue; }
+      p.add(x, pending_radius, density_kg_m3, initial_velocity);
+      pending_radius = 0.0;
+      failed = 0;
+      ++done;
+    }
   }
   if (rate_per_s > 0.0) owed -= done;
   if (owed > 10.0 * std::max(1.0, rate_per_s * dt)) owed = 10.0 * std::max(1.0, rate_per_s * dt);  // no unbounded backlog when the box is blocked

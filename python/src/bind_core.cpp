@@ -140,7 +140,7 @@ void bind_core(nb::module_& m) {
   nb::class_<BoxInserter>(m, "BoxInserter")
       .def("__init__",
            [](BoxInserter* self, Arr3 lo, Arr3 hi, double rmin, double rmax, double density, double rate,
-              int64_t max_particles, uint64_t seed, Arr3 v0, int attempts) {
+              int64_t max_particles, uint64_t seed, Arr3 v0, int attempts, int max_failed, bool centres_in_box) {
              new (self) BoxInserter();
              if (!(rmin > 0) || !(rmax >= rmin)) throw std::invalid_argument("insert radius range: expected 0 < radius_min_m <= radius_max_m");
              if (!(density > 0)) throw std::invalid_argument("insert density_kg_m3: expected > 0");
@@ -155,9 +155,12 @@ void bind_core(nb::module_& m) {
              self->seed = seed;
              self->initial_velocity = vec(v0);
              self->attempts_per_step = attempts;
+             self->max_failed = max_failed;
+             self->centres_in_box = centres_in_box;
            },
            "lo"_a, "hi"_a, "radius_min_m"_a, "radius_max_m"_a, "density_kg_m3"_a, "rate_per_s"_a = 0.0,
-           "max_particles"_a = -1, "seed"_a = 1, "initial_velocity"_a = Arr3{0, 0, 0}, "attempts_per_step"_a = 100)
+           "max_particles"_a = -1, "seed"_a = 1, "initial_velocity"_a = Arr3{0, 0, 0}, "attempts_per_step"_a = 100,
+           "max_failed"_a = -1, "centres_in_box"_a = false)
       .def_ro("inserted", &BoxInserter::inserted);
 
   nb::class_<Particles>(m, "Particles")

@@ -421,7 +421,8 @@ def _add_source(sim, s: dict, k: int, scene: Scene):
         ins = _call(scene, f"particles[{k}]", "a valid box insertion", lambda: c.BoxInserter(
             lo, hi, s["radius_min_m"], s["radius_max_m"], s["density_kg_m3"], rate_per_s=s["rate_per_s"],
             max_particles=s["max_particles"], seed=seed, initial_velocity=v,
-            attempts_per_step=s["attempts_per_step"]))
+            attempts_per_step=100 if s["attempts_per_step"] is None else s["attempts_per_step"],
+            max_failed=-1 if s["max_failed"] is None else s["max_failed"], centres_in_box=s["centres_in_box"]))
         sim.add_inserter(ins)
         return
     if s["type"] == "lattice":

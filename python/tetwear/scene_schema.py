@@ -120,10 +120,19 @@ BOX_INSERT = Table(
         *SOURCE_COMMON,
         Field("rate_per_s", Number(ge=0), 0.0, "particles per second (0: fill until full, every step)"),
         Field("max_particles", Integer(ge=-1), -1, "stop after this many (-1: no limit)"),
-        Field("attempts_per_step", Integer(ge=1), 100, "random placements tried per step"),
+        Field("attempts_per_step", Integer(ge=1), ABSENT,
+              "random placements tried per step, each with a fresh radius (default 100)"),
+        Field("max_failed", Integer(ge=0), ABSENT,
+              "instead of attempts_per_step, MercuryDPM's maxFailed: each step places spheres until "
+              "max_failed + 1 successive tries fail, and a sphere keeps its radius until placed "
+              "(inserted radii stay uniform; redrawn radii favour small spheres in a crowded box)"),
+        Field("centres_in_box", Boolean(), False,
+              "draw sphere centres uniformly in box_m (MercuryDPM's CubeInsertionBoundary); "
+              "default: whole spheres inside box_m"),
         Field("seed", Integer(ge=0), ABSENT, "random seed (default: simulation.seed + source index)"),
     ],
-    checks=[_radius_order, _fits_box("radius_max_m")],
+    checks=[_radius_order, _fits_box("radius_max_m"),
+            exactly_one("attempts_per_step", "max_failed", required=False)],
 )
 
 LATTICE = Table(
