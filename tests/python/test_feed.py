@@ -1,6 +1,4 @@
-"""box_insert's max_failed and centres_in_box (MercuryDPM's insertion).
-
-The screen's feed against the thesis's own driver (MercuryDPM, Drivers/USER/JanWillem/Screen.cpp,
+"""The screen's feed against the thesis's own driver (MercuryDPM, Drivers/USER/JanWillem/Screen.cpp,
 run with its defaults: `Screen -tmax 0.9`, particles counted in its .data snapshots).
 
 The driver's insertion is a CubeInsertionBoundary with maxFailed = 1: sphere centres uniform in its
@@ -37,6 +35,42 @@ from tetwear import screen_case as sc  # noqa: E402
 DRIVER_T_S = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
 DRIVER_N = [198, 262, 321, 360, 402, 448, 488, 524, 555]
 UNIFORM_MEAN_R3 = (0.03 ** 4 - 0.02 ** 4) / (4 * 0.01)     # <r^3> of r uniform in [0.02, 0.03] m
+
+
+@pytest.fixture(scope="module")
+def feed():
+    m = sc.load_scene("surface", {"wear.enabled": False}).build()
+    every = int(round(0.1 / m.sim.dt))
+    counts, r3 = [], []
+    for _ in DRIVER_T_S:
+        m.run_steps(every)
+        r = np.asarray(m.sim.particles.radius)
+        counts.append(len(r))
+        r3.append(float(np.mean(r ** 3)) / UNIFORM_MEAN_R3)
+    assert m.sim.time == pytest.approx(0.9, abs=1e-9)
+    return np.array(counts), np.array(r3)
+
+
+def test_the_first_fill_is_the_drivers(feed):
+    counts, _ = feed
+    assert abs(counts[1] - DRIVER_N[1]) <= 30, counts
+
+
+def test_the_feed_rate_is_the_drivers(feed):
+    counts, _ = feed
+    rate = (counts[8] - counts[1]) / 0.7
+    driver = (DRIVER_N[8] - DRIVER_N[1]) / 0.7
+    assert abs(rate - driver) <= 32, (rate, driver, counts)
+
+
+def test_the_count_follows_the_drivers_over_the_first_second(feed):
+    counts, _ = feed
+    assert np.max(np.abs(counts - np.array(DRIVER_N))) <= 50, counts
+
+
+def test_inserted_radii_stay_uniform(feed):
+    _, r3 = feed
+    assert np.all(np.abs(r3 - 1.0) <= 0.06), r3
 
 
 def _crowded_box(**kw):

@@ -66,11 +66,12 @@ def test_both_scene_files_validate_and_differ_only_in_the_bars():
     assert tuple(d["normal"]) == (0.0, 0.0, -1.0) and d["offset_m"] == 0.0
     src = a.particles[0]
     assert (src["radius_min_m"], src["radius_max_m"], src["density_kg_m3"]) == (0.02, 0.03, 1.0)
-    # the thesis's box bounds centres; ours bounds spheres, grown by the mean radius 0.025 m
+    # the thesis's CubeInsertionBoundary: its box bounds centres; maxFailed = 1
     lo, hi = np.asarray(src["box_m"][0]), np.asarray(src["box_m"][1])
     z_min = 0.5 + 0.074 * C15 + 0.75 * S15                     # chute point z + L sin 15 (thesis)
-    np.testing.assert_allclose(lo + 0.025, [-0.75, 0.03, z_min], atol=1e-12)
-    np.testing.assert_allclose(hi - 0.025, [-0.375, 0.37, 1.0], atol=1e-12)
+    assert src["centres_in_box"] and src["max_failed"] == 1 and src["attempts_per_step"] is None
+    np.testing.assert_allclose(lo, [-0.75, 0.03, z_min], atol=1e-12)
+    np.testing.assert_allclose(hi, [-0.375, 0.37, 1.0], atol=1e-12)
 
 
 def test_bars_stand_tilted_at_their_rest_positions(surface_model):
