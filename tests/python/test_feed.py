@@ -30,7 +30,7 @@ import pytest
 
 c = pytest.importorskip("tetwear._core")
 
-from tetwear import screen_case as sc  # noqa: E402
+from tetwear.experiments import screen_case as sc  # noqa: E402
 
 DRIVER_T_S = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
 DRIVER_N = [198, 262, 321, 360, 402, 448, 488, 524, 555]

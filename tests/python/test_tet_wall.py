@@ -98,7 +98,7 @@ def test_wall_from_the_thin_plate_geo():
     assert list(cols) == ["debris_received_m3", "removed_volume_m3", "held_debris_m3", "lost_debris_m3",
                           "unwearable_debris_m3", "fragment_volume_m3", "fragment_debris_m3", "balance_residual_m3",
                           "initial_volume_m3", "live_volume_m3", "live_elements", "removed_elements",
-                          "fragment_elements", "fragments", "holes", "hole_events", "components",
+                          "fragment_elements", "fragments", "holes", "hole_events", "hole_closings", "cavities", "components",
                           "euler_characteristic", "geometry_updates", "stale_features", "carry_limit_hits",
                           "collapse_moves", "collapse_clamps", "collapse_rejected_moves", "degenerate_removed",
                           "collapse_debt_m3"]
@@ -291,14 +291,14 @@ def test_thin_plate_first_hole_where_and_when_the_stream_says(mode):
     assert_balanced(w)
     assert w.verify(False) == ""
     assert any("through-hole 1 opened" in e for e in w.events())
-    removed_at_hole = w.stats()["removed_volume_m3"]
+    removed_at_hole = w.stats().removed_volume_m3
     while sim.time < hole["time_s"] + 0.02:
         sim.step()
     s = w.stats()
-    assert s["holes"] >= 1
-    assert s["removed_volume_m3"] > removed_at_hole
+    assert s.holes >= 1
+    assert s.removed_volume_m3 > removed_at_hole
     assert [e["number"] for e in w.hole_events()] == list(range(1, len(w.hole_events()) + 1))
-    assert s["holes"] == len(w.hole_events()) - len(w.hole_closings())
+    assert s.holes == len(w.hole_events()) - len(w.hole_closings())
     assert_balanced(w)
     assert w.verify(False) == ""
 
@@ -384,7 +384,7 @@ def test_demo_breaks_through_in_collapse_mode():
     checks every chunk as in `tetwear run`. A hole must open near the stream's centre line (within
     15 mm, as in the removal-mode demo test), stay open and keep growing to the end (t = 0.2 s), with
     no guard stop, hole numbers 1, 2, ... and the debris balance exact to 1e-12."""
-    from tetwear.stability import Monitor
+    from tetwear.model.stability import Monitor
     scene = Scene.from_toml(REPO / "python/tetwear/scenes/demo.toml").with_overrides(
         {"walls[0].mode": "collapse", "wear.acceleration": 1.6e9})
     model = scene.build(threads=1)
@@ -395,13 +395,13 @@ def test_demo_breaks_through_in_collapse_mode():
         model.run_steps(1000)
         monitor.check()
         s = w.stats()
-        if removed_at_hole is None and s["holes"] > 0:
-            removed_at_hole = s["removed_volume_m3"]
+        if removed_at_hole is None and s.holes > 0:
+            removed_at_hole = s.removed_volume_m3
     assert removed_at_hole is not None, "no hole by t = 0.2 s"
     s = w.stats()
-    assert s["holes"] >= 1
-    assert s["removed_volume_m3"] > removed_at_hole
+    assert s.holes >= 1
+    assert s.removed_volume_m3 > removed_at_hole
     first = w.hole_events()[0]
     assert np.hypot(*first["position_body"][:2]) < 0.015
     assert [e["number"] for e in w.hole_events()] == list(range(1, len(w.hole_events()) + 1))
-    assert abs(s["balance_residual_m3"]) <= 1e-12 * s["debris_received_m3"]
+    assert abs(s.balance_residual_m3) <= 1e-12 * s.total_debris_m3
