@@ -92,32 +92,6 @@ nb::dict hole_dict(const TetHoleEvent& h, const Pose& pose) {
                           {"elements", nb::cast(h.elements)}});
 }
 
-std::string fmt(const char* f, double a, double b, double c, double d, double e) {
-  char buf[256];
-  std::snprintf(buf, sizeof buf, f, a, b, c, d, e);
-  return buf;
-}
-
-// Fragments and holes as run-log lines, in time order (fragments first at equal times).
-std::vector<std::string> event_lines(const TetWall& w) {
-  std::vector<std::pair<double, std::string>> ev;
-  for (const auto& f : w.fragments())
-    ev.push_back({f.time_s, fmt("t = %.6g s: fragment of %.0f elements fell off, %.4g m^3 at body (%.4g, %.4g, ",
-                                f.time_s, double(f.elements), f.volume_m3, f.centroid.x(), f.centroid.y()) +
-                                fmt("%.4g) m", f.centroid.z(), 0, 0, 0, 0)});
-  for (const auto& h : w.hole_events())
-    ev.push_back({h.time_s, fmt("t = %.6g s: through-hole %.0f opened at body (%.4g, %.4g, %.4g) m", h.time_s,
-                                double(h.number), h.position.x(), h.position.y(), h.position.z())});
-  for (const auto& h : w.hole_closings())
-    ev.push_back({h.time_s, fmt("t = %.6g s: through-hole %.0f closed at body (%.4g, %.4g, %.4g) m", h.time_s,
-                                double(h.number), h.position.x(), h.position.y(), h.position.z()) +
-                                fmt(" (%.0f open)", double(h.holes_after), 0, 0, 0, 0)});
-  std::stable_sort(ev.begin(), ev.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-  std::vector<std::string> out;
-  for (auto& e : ev) out.push_back(e.second);
-  return out;
-}
-
 }  // namespace
 
 void bind_tetwall(nb::module_& m) {
@@ -175,7 +149,6 @@ void bind_tetwall(nb::module_& m) {
         for (const auto& h : w.hole_closings()) out.append(hole_dict(h, w.pose()));
         return out;
       }, "holes that closed again: time_s, position, position_body, holes_after, number (the hole), elements")
-      .def("events", &event_lines, "fragments and holes as run-log lines, in time order")
       .def("volume", [](const TetWall& w) {
         std::vector<Vec3> nodes;
         std::vector<Tet> tets;

@@ -11,6 +11,7 @@ import pytest
 
 from tetwear import _core as c
 from tetwear.model import tet_kernels as tk
+from tetwear.model.walls.tet.events import event_lines
 from tetwear.errors import SceneError
 from tetwear.run.output import wall_columns
 from tetwear.model.scene import Scene
@@ -290,7 +291,7 @@ def test_thin_plate_first_hole_where_and_when_the_stream_says(mode):
     assert w.stats().holes >= 1
     assert_balanced(w)
     assert w.verify(False) == ""
-    assert any("through-hole 1 opened" in e for e in w.events())
+    assert any("through-hole 1 opened" in e for e in event_lines(w))
     removed_at_hole = w.stats().removed_volume_m3
     while sim.time < hole["time_s"] + 0.02:
         sim.step()

@@ -20,7 +20,8 @@ from pathlib import Path
 from tetwear.run.checkpoint import FILE_NAME as CHECKPOINT_NAME, read_checkpoint, write_checkpoint
 from tetwear.errors import InputError, Raw, StabilityError, TetwearError
 from tetwear.fsutil import atomic_write_text
-from tetwear.run.output import OutputWriter, optional, remove_outputs
+from tetwear.model.walls import WALL_BUILDERS
+from tetwear.run.output import OutputWriter, remove_outputs
 from tetwear.run.progress import Progress
 from tetwear.model.scene import Scene, SceneSimulation, check_threads
 from tetwear.model.stability import Monitor
@@ -173,10 +174,10 @@ class Run:
             print(self._warn_threads, file=self.stream)
 
     def _log_events(self):
-        for i, w in enumerate(self.model.walls):
-            ev = optional(w, "events")
-            if ev is not None:
-                ev = list(ev)
+        for i, (w, table) in enumerate(zip(self.model.walls, self.scene.walls)):
+            lines = WALL_BUILDERS[table["type"]].events   # the wall type's own run-log text
+            if lines is not None:
+                ev = lines(w)
                 for e in ev[self._events_logged[i]:]:
                     self._note(f"{self.model.wall_names[i]}: {e}")
                 self._events_logged[i] = len(ev)

@@ -25,7 +25,8 @@ and add its name to the import line at the bottom. Import ``_core`` only inside 
 validation works without the extension. Optional methods on the bound wall that the run uses:
 ``stats()`` (typed stats, whose stats.csv columns the registration's ``columns`` name; a
 mapping is taken as the columns themselves), ``volume() -> (points #N x 3, cells #M x 4[, {name:
-per-cell values}])`` (a wall<i>_volume series), ``events() -> list[str]`` (new lines for run.log).
+per-cell values}])`` (a wall<i>_volume series). The registration's ``events(wall)`` gives the
+wall's run-log lines (text is made in Python; the engine reports data).
 
 docs/architecture.md walks through the engine side.
 """

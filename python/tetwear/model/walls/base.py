@@ -235,6 +235,8 @@ class WallType:
     guard: Callable | None = None
     # columns: [(stats.csv column, field of its typed stats or f(wall, stats))], in column order.
     columns: Sequence | None = None
+    # events(bound wall) -> the run-log lines of what happened to the wall so far, in time order.
+    events: Callable | None = None
 
     def table(self) -> Table:
         type_field = Field("type", String((self.name,)), self.name, "wall type")
@@ -250,14 +252,14 @@ WALL_BUILDERS: dict[str, WallType] = {}
 
 def wall_type(name: str, fields: Sequence[Field], doc: str = "", checks: Sequence = (),
               knobs: Callable[[WallType], Mapping[str, Knob]] | None = None, guard: Callable | None = None,
-              columns: Sequence | None = None):
+              columns: Sequence | None = None, events: Callable | None = None):
     """Decorator that registers builder(table, ctx) as wall type `name` with its fields; knobs(wall
     type) returns its speed knobs by name (it may use the type's fields, e.g. key_knob); guard is
-    its run-time stability check (see WallType.guard); columns its stats.csv columns."""
+    its run-time stability check (see WallType.guard); columns its stats.csv columns; events its run-log lines."""
     def register(build: Builder) -> Builder:
         if name in WALL_BUILDERS:
             raise RuntimeError(f"wall type {name!r} registered twice")
-        wt = WallType(name, list(fields), build, doc, list(checks), guard=guard, columns=columns)
+        wt = WallType(name, list(fields), build, doc, list(checks), guard=guard, columns=columns, events=events)
         if knobs is not None:
             wt.knobs = dict(knobs(wt))
         WALL_BUILDERS[name] = wt

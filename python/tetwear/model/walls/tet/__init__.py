@@ -13,6 +13,7 @@ from tetwear.errors import InputError, Raw
 from tetwear.model.schema import ABSENT, REQUIRED, Field, FilePath, Integer, Number, String
 from tetwear.model.walls.base import key_knob, wall_type
 from tetwear.model.walls.tet.columns import COLUMNS
+from tetwear.model.walls.tet.events import event_lines
 from tetwear.model.walls.tet.guard import TetGuard
 
 MODES = ("remove", "collapse")
@@ -40,6 +41,7 @@ MODES = ("remove", "collapse")
     knobs=lambda wt: {name: key_knob(wt.field(name)) for name in ("element_size_m", "update_interval_steps", "mode")},
     guard=TetGuard,
     columns=COLUMNS,
+    events=event_lines,
 )
 def build(table, ctx):
     from tetwear.model import meshing
