@@ -5,7 +5,7 @@ The driver's insertion is a CubeInsertionBoundary with maxFailed = 1: sphere cen
 box, radii uniform in [20, 30] mm, and every step it places spheres until two successive tries fail,
 a sphere that failed keeping its radius for the next try. box_insert with max_failed and
 centres_in_box does the same; its default way (a fresh radius at every try) favours small spheres
-in the crowded box and fed 26 % more particles (docs/screen_feed.md).
+in the crowded box and fed 26 % more particles (docs/validation.md, the feed against the thesis driver).
 
 Reference, the driver (particles in the system at t = 0.1 ... 0.9 s):
     198 262 321 360 402 448 488 524 555
