@@ -16,12 +16,7 @@
 #include "core/half_space_wall.h"
 #include "core/simulation.h"
 
-namespace nb = nanobind;
-using namespace nb::literals;
-using namespace tw;
-using twpy::Arr3;
-using twpy::arr;
-using twpy::vec;
+#include "bind_prelude.h"
 
 namespace {
 

@@ -17,17 +17,13 @@
 #include "core/stl_io.h"
 #include "core/triangle_mesh.h"
 
-namespace nb = nanobind;
-using namespace nb::literals;
-using namespace tw;
-using twpy::Arr3;
-using twpy::arr;
-using twpy::vec;
+#include "bind_prelude.h"
 
 namespace {
 
 using twpy::Ints2;
 using twpy::Points;
+
 using Flat = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using Tags = nb::ndarray<const uint64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 

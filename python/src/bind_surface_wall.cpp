@@ -16,11 +16,7 @@
 #include "tetwall/surface/surface_wall.h"
 #include "tetwall/surface/swept_volume.h"
 
-namespace nb = nanobind;
-using namespace nb::literals;
-using namespace tw;
-using twpy::Arr3;
-using twpy::vec;
+#include "bind_prelude.h"
 
 namespace {
 

@@ -19,17 +19,13 @@
 #include "bind_util.h"
 #include "tetwall/tet/tet_wall.h"
 
-namespace nb = nanobind;
-using namespace nb::literals;
-using namespace tw;
-using twpy::Arr3;
-using twpy::arr;
-using twpy::vec;
+#include "bind_prelude.h"
 
 namespace {
 
 using twpy::Ints2;
 using twpy::Points;
+
 
 std::vector<Vec3> to_points(const Points& a) { return twpy::points_from(a, "TetWall nodes"); }
 std::vector<Tet> to_tets(const Ints2& a) { return twpy::index_rows_from<Tet, 4>(a, "TetWall tets"); }
