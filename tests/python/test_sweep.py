@@ -141,17 +141,27 @@ def test_cli_rejects_a_bad_sweep_with_status_2_and_writes_nothing(tmp_path, caps
     assert not out.exists()
 
 
+# Runs of the sweeps below: one whose wall file is missing (it fails), one whose time step is beyond
+# the contact's stability limit (its guard stops it: a result, not a failure).
+BROKEN = """\
+    [[runs]]
+    name = "broken"
+    "walls[0]" = { type = "surface", geo = "broken.geo" }
+"""
+UNSTABLE = """\
+    [[runs]]
+    name = "unstable"
+    dt_fraction = 0.9
+"""
+
+
+def sweep_of(tmp_path, *accelerations, extra=""):
+    runs = "".join(f"    [[runs]]\n    acceleration = {a}\n" for a in accelerations)
+    return write(tmp_path, '    base_scene = "base.toml"\n' + runs + extra)
+
+
 def test_finished_runs_are_skipped_and_a_failed_run_is_reported(tmp_path):
-    p = write(tmp_path, """\
-        base_scene = "base.toml"
-        [[runs]]
-        acceleration = 1
-        [[runs]]
-        name = "broken"
-        "walls[0]" = { type = "surface", geo = "broken.geo" }
-        [[runs]]
-        acceleration = 3
-        """)
+    p = sweep_of(tmp_path, 1, extra=BROKEN + "    [[runs]]\n    acceleration = 3\n")
     sw = load_sweep(p)
     out = tmp_path / "res"
     lines = []
@@ -186,17 +196,7 @@ def test_local_dask_cluster_runs_and_reports_a_failure(tmp_path):
     # Through the installed command, as a user runs it: the LocalCluster's worker processes are
     # spawned from the `tetwear` console script, which must not run the command again in them.
     pytest.importorskip("distributed")
-    p = write(tmp_path, """\
-        base_scene = "base.toml"
-        [[runs]]
-        acceleration = 2
-        [[runs]]
-        name = "broken"
-        "walls[0]" = { type = "surface", geo = "broken.geo" }
-        [[runs]]
-        name = "unstable"
-        dt_fraction = 0.9
-        """)
+    p = sweep_of(tmp_path, 2, extra=BROKEN + UNSTABLE)
     out = tmp_path / "res"
     env = dict(os.environ)
     env.pop("PYTHONPATH", None)
@@ -213,14 +213,7 @@ def test_local_dask_cluster_runs_and_reports_a_failure(tmp_path):
 
 def test_a_sweep_whose_runs_only_stop_at_their_guards_succeeds(tmp_path):
     # A knob beyond its safe range is what a sweep is there to find: such runs are results.
-    p = write(tmp_path, """\
-        base_scene = "base.toml"
-        [[runs]]
-        acceleration = 2
-        [[runs]]
-        name = "unstable"
-        dt_fraction = 0.9
-        """)
+    p = sweep_of(tmp_path, 2, extra=UNSTABLE)
     out = tmp_path / "res"
     assert main(["sweep", str(p), "--out", str(out), "--scheduler", "synchronous"]) == 0
     status = json.loads((out / "sweep_status.json").read_text())

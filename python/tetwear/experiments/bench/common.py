@@ -15,6 +15,17 @@ def add_common_args(p) -> None:
     p.add_argument("--threads", type=int, default=1, help="OpenMP threads (default 1)")
 
 
+def add_bed_args(p, particles: int, steps: int, repeats: int, settle_time: float,
+                 repeats_help: str = "timed blocks; the fastest counts") -> None:
+    """The options of the benchmarks on a settled bed of spheres (settle, mesh, wear, costs), with
+    each benchmark's own defaults, and the common ones."""
+    p.add_argument("--particles", type=int, default=particles)
+    p.add_argument("--steps", type=int, default=steps, help=f"timed steps per block (default {steps})")
+    p.add_argument("--repeats", type=int, default=repeats, help=repeats_help)
+    p.add_argument("--settle-time", type=float, default=settle_time, help="simulated seconds before timing")
+    add_common_args(p)
+
+
 def peak_rss_mb() -> float:
     """Peak resident memory of this process so far (Linux reports KiB)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

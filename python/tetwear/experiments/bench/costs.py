@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from tetwear.experiments.bench.common import add_common_args, peak_rss_mb, report
+from tetwear.experiments.bench.common import add_bed_args, peak_rss_mb, report
 from tetwear.experiments.bench.settle import build_settle_scene
 
 TARGET = 0.03
@@ -37,11 +37,8 @@ CASES = ("plain", *FREE, "rolling_torsion_on")
 
 def add_parser(sub) -> None:
     p = sub.add_parser("costs", help="plain engine vs declared-but-unused wear, wearable walls, rolling/torsion")
-    p.add_argument("--particles", type=int, default=5000)
-    p.add_argument("--steps", type=int, default=200, help="timed steps per block (default 200)")
-    p.add_argument("--repeats", type=int, default=7, help="rounds of blocks; the fastest block counts")
-    p.add_argument("--settle-time", type=float, default=0.05, help="simulated seconds before timing")
-    add_common_args(p)
+    add_bed_args(p, particles=5000, steps=200, repeats=7, settle_time=0.05,
+                 repeats_help="rounds of blocks; the fastest block counts")
     p.set_defaults(func=run)
 
 

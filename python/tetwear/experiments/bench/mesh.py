@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from tetwear.experiments.bench.common import add_common_args, peak_rss_mb, report
+from tetwear.experiments.bench.common import add_bed_args, peak_rss_mb, report
 from tetwear.experiments.bench.settle import RADIUS_M, build_settle_scene
 
 SIZES = (("2e3", 2_000), ("2e4", 20_000), ("2e5", 200_000))
@@ -24,11 +24,8 @@ TARGET_VARIATION = 0.10
 
 def add_parser(sub) -> None:
     p = sub.add_parser("mesh", help="settle scene on a plane floor vs triangle-mesh floors of 2e3..2e5 triangles")
-    p.add_argument("--particles", type=int, default=20000)
-    p.add_argument("--steps", type=int, default=300, help="timed steps per block (default 300)")
-    p.add_argument("--repeats", type=int, default=3, help="timed blocks per floor; the fastest counts")
-    p.add_argument("--settle-time", type=float, default=0.03, help="simulated seconds before timing")
-    add_common_args(p)
+    add_bed_args(p, particles=20000, steps=300, repeats=3, settle_time=0.03,
+                 repeats_help="timed blocks per floor; the fastest counts")
     p.set_defaults(func=run)
 
 

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from tetwear.experiments.bench.common import add_common_args, peak_rss_mb, report, timed_steps
+from tetwear.experiments.bench.common import add_bed_args, peak_rss_mb, report, timed_steps
 
 RADIUS_M = 0.005
 DENSITY = 2500.0
@@ -18,14 +18,11 @@ COLLISION_TIME_S = 1e-3
 
 def add_parser(sub) -> None:
     p = sub.add_parser("settle", help="particle-steps per second of a settled bed on a plane floor")
-    p.add_argument("--particles", type=int, default=20000)
-    p.add_argument("--steps", type=int, default=400, help="timed steps per block (default 400)")
-    p.add_argument("--repeats", type=int, default=3, help="timed blocks; the fastest counts")
-    p.add_argument("--settle-time", type=float, default=0.15, help="simulated seconds before timing")
+    add_bed_args(p, particles=20000, steps=400, repeats=3, settle_time=0.15,
+                 repeats_help="timed blocks; the fastest counts")
     p.add_argument("--vs-threads", type=int, default=0, metavar="M",
                    help="also time M threads on the same bed, in blocks interleaved with --threads, and print "
                         "the speed-up (results do not depend on the thread count, so both time one trajectory)")
-    add_common_args(p)
     p.set_defaults(func=run)
 
 

@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from tetwear.experiments.bench.common import add_common_args, peak_rss_mb, report
+from tetwear.experiments.bench.common import add_bed_args, peak_rss_mb, report
 from tetwear.experiments.bench.settle import RADIUS_M, box_size, build_settle_scene
 
 TARGET_OVERHEAD = 0.10
@@ -27,16 +27,13 @@ PLATE_THICKNESS_M = 0.02
 
 def add_parser(sub) -> None:
     p = sub.add_parser("wear", help="tet-wall floor: step time with wear off / thesis wear / accelerated wear, two mesh sizes")
-    p.add_argument("--particles", type=int, default=4000)
-    p.add_argument("--steps", type=int, default=200, help="timed steps per block (default 200)")
-    p.add_argument("--repeats", type=int, default=3, help="timed blocks per configuration; the fastest counts")
-    p.add_argument("--settle-time", type=float, default=0.05, help="simulated seconds before timing")
+    add_bed_args(p, particles=4000, steps=200, repeats=3, settle_time=0.05,
+                 repeats_help="timed blocks per configuration; the fastest counts")
     p.add_argument("--element-size", type=float, nargs=2, default=(2 * RADIUS_M, RADIUS_M),
                    metavar=("COARSE", "FINE"), help="element sizes of the two floors, m (default 0.01 0.005)")
     p.add_argument("--acceleration", type=float, default=1e6,
                    help="wear acceleration factor of the accelerated runs (default 1e6)")
     p.add_argument("--mode", choices=("remove", "collapse"), default="remove")
-    add_common_args(p)
     p.set_defaults(func=run)
 
 
