@@ -1,10 +1,9 @@
 """The vibrating-screen case (thesis chapter 6; meshes/screen/): its scene files, a loaded-screen
 particle snapshot to start wear runs, benchmarks and comparisons from, and measures of the flow.
 
-The screen takes seconds of simulated time to fill: the insertion box fills at once, the chute
-carries the particles down, the flow reaches the bars at 0.6 s and their tips at 1.4 s, and from
-about 3.5 s the screen is steady (about 1,330 particles, 420-430 of them on the bars, about 390
-discharged per second). Runs that study the loaded screen (``tetwear study wear-coefficient``,
+The screen takes seconds of simulated time to fill: the insertion box fills at once (about 254
+particles at 0.2 s), the chute then feeds about 420 per second, the first debris on a bar comes at
+about 0.66 s, and at t = 4 s the screen holds about 1,061 particles, 382 of them on the bars. Runs that study the loaded screen (``tetwear study wear-coefficient``,
 ``tetwear study screen-agreement``, ``tetwear bench screen``) start instead from one snapshot of it,
 so that every run sees the same particles at the same place:
 

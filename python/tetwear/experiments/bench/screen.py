@@ -10,7 +10,7 @@ of the stepping thread are reported (with --threads above 1, of the process): on
 runnable jobs than cores the wall time also counts the time spent waiting for a core, the CPU time
 does not, so the ratios are taken from the CPU times. Wear on uses the scene's own parameters
 (K = 1e-6, a = 1), the thesis's. The snapshot is the steady screen shipped in
-meshes/screen/loaded_screen.npz (t = 4.0 s: about 1,320 particles, 430 on the bars), or --snapshot
+meshes/screen/loaded_screen.npz (t = 4.0 s: 1,061 particles, 382 on the bars), or --snapshot
 FILE, or one made here with --load-time T (the surface scene run with wear off to T; --save-snapshot
 writes it). --update-intervals N,M adds the surface wall with wear on and its geometry updated
 every N, M steps instead of every step (the thesis's): the speed side of that trade. The surface wall
