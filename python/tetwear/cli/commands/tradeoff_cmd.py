@@ -33,7 +33,7 @@ def run(args) -> int:
     print(f"reference run: {doc['reference']}")
     print(table(doc["rows"]))
     if doc["failed"]:
-        print(f"{len(doc['failed'])} run(s) failed (not in the table):")
+        print(f"{len(doc['failed'])} run(s) without a result, stopped by a guard or failed (not in the table):")
         print(failures_text(doc["failed"]))
     for p in doc["plots"]:
         print(f"wrote {p}")
