@@ -7,7 +7,9 @@ and options changed here are put back if the caller had started it.
 
 import contextlib
 import os
+import sys
 import threading
+import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -310,18 +312,17 @@ class _MeshingProgress:
 
     def __init__(self, source, estimate, stream=None, after_s=PROGRESS_AFTER_S):
         self.source, self.estimate, self.after_s = Path(source).name, estimate, after_s
-        self.stream = stream if stream is not None else __import__("sys").stderr
+        self.stream = stream if stream is not None else sys.stderr
         self._done = threading.Event()
         self._thread = threading.Thread(target=self._loop, daemon=True)
         self.shown = False
 
     def __enter__(self):
-        self._t0 = __import__("time").monotonic()
+        self._t0 = time.monotonic()
         self._thread.start()
         return self
 
     def _loop(self):
-        import time
         if self._done.wait(self.after_s):
             return
         expect = f", ~{self.estimate:.2g} tetrahedra expected" if self.estimate else ""

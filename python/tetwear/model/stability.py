@@ -257,10 +257,10 @@ class Monitor:
         self.wall_speed = max(walls)[0] if walls else 0.0
         self.wall_key = max(walls)[1] if walls else ""
         # Each wall type guards its own wear (tetwear.model.walls.<type>: its `guard`).
-        from tetwear.model.walls import WALL_BUILDERS
-        self._guards = [WALL_BUILDERS[t["type"]].guard(i, w, self)
-                        for i, (w, t) in enumerate(zip(model.walls, self.scene.walls))
-                        if WALL_BUILDERS[t["type"]].guard is not None]
+        from tetwear.model.walls.base import wall_type_of
+        types = [wall_type_of(w) for w in model.walls]
+        self._guards = [wt.guard(i, w, self) for i, (w, wt) in enumerate(zip(model.walls, types))
+                        if wt is not None and wt.guard is not None]
 
     @property
     def source(self) -> str:

@@ -21,7 +21,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from tetwear.fsutil import atomic_write_text, temp_path_for
-from tetwear.model.walls import WALL_BUILDERS
+from tetwear.model.walls.base import wall_type_of
 
 # --- VTU ------------------------------------------------------------------------------------------
 
@@ -202,7 +202,7 @@ def wall_columns(wall) -> dict | None:
     s = optional(wall, "stats")
     if s is None:
         return None
-    wall_type = WALL_BUILDERS.get(optional(wall, "kind"))
+    wall_type = wall_type_of(wall)
     spec = wall_type.columns if wall_type is not None else None
     if spec is None:
         return dict(s)

@@ -18,9 +18,9 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from tetwear.run.checkpoint import FILE_NAME as CHECKPOINT_NAME, read_checkpoint, write_checkpoint
-from tetwear.errors import InputError, Raw, StabilityError, TetwearError
+from tetwear.errors import InputError, Raw, StabilityError
 from tetwear.fsutil import atomic_write_text
-from tetwear.model.walls import WALL_BUILDERS
+from tetwear.model.walls.base import wall_type_of
 from tetwear.run.output import OutputWriter, remove_outputs
 from tetwear.run.progress import Progress
 from tetwear.model.scene import Scene, SceneSimulation, check_threads
@@ -174,8 +174,9 @@ class Run:
             print(self._warn_threads, file=self.stream)
 
     def _log_events(self):
-        for i, (w, table) in enumerate(zip(self.model.walls, self.scene.walls)):
-            lines = WALL_BUILDERS[table["type"]].events   # the wall type's own run-log text
+        for i, w in enumerate(self.model.walls):
+            wall_type = wall_type_of(w)
+            lines = wall_type.events if wall_type is not None else None   # its own run-log text
             if lines is not None:
                 ev = lines(w)
                 for e in ev[self._events_logged[i]:]:

@@ -250,6 +250,12 @@ class WallType:
 WALL_BUILDERS: dict[str, WallType] = {}
 
 
+def wall_type_of(wall) -> WallType | None:
+    """The registered type of a built engine wall (by its kind(), the name it was registered under;
+    None for a wall no registration made): how the run finds a wall's guard, columns and events."""
+    return WALL_BUILDERS.get(getattr(wall, "kind", None))
+
+
 def wall_type(name: str, fields: Sequence[Field], doc: str = "", checks: Sequence = (),
               knobs: Callable[[WallType], Mapping[str, Knob]] | None = None, guard: Callable | None = None,
               columns: Sequence | None = None, events: Callable | None = None):
