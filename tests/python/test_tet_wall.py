@@ -205,6 +205,42 @@ def test_collapse_pits_in_a_track_are_tunnels_not_through_holes():
     assert [e["number"] for e in events if e["through"]] == []
 
 
+def test_collapse_moves_stay_within_a_quarter_element_and_do_not_throw_the_sphere():
+    # The 2 mm sliding-sphere strip, collapse mode with deferred moves (f = 0.25) at a = 10. Around
+    # t = 0.37 s, after single elements fell off the track as fragments, debris left on faces squeezed
+    # small asked their nodes for 1.4-2.7 mm in one update (an element is 2 mm); a flank face swung up
+    # into the sphere and threw it 5 mm above the strip (vz +0.44 m/s). Now no node travels more than a
+    # quarter of its element size (the smallest cbrt(6 V0) of the tets at it) per update, and the
+    # load-controlled sphere (friction off, restitution 0.1) never leaves the track: its vertical speed
+    # stays below 0.1 m/s (resting on a track that sinks by wear and rocks over element-sized facets,
+    # it moves at 0.01-0.05 m/s; the kick was 0.44 m/s).
+    scene = Scene.from_toml(REPO / "meshes/sweeps/sliding_sphere.toml").with_overrides(
+        {"walls[0].element_size_m": 0.002, "walls[0].mode": "collapse",
+         "walls[0].collapse_move_fraction": 0.25, "wear.acceleration": 10.0})
+    m = scene.build(threads=1)
+    sim, w = m.sim, m.walls[0]
+    tets = np.asarray(w.tets)
+    size = np.cbrt(6.0 * np.asarray(w.element_volumes))
+    limit = np.full(w.node_count, np.inf)
+    for k in range(4):
+        np.minimum.at(limit, tets[:, k], 0.25 * size)
+    sim.run_until(0.33)
+    prev = np.asarray(w.nodes)
+    worst, vz_max, moves = 0.0, 0.0, 0
+    while sim.time < 0.41:
+        sim.run_steps(1)                 # update_interval_steps = 1: at most one update per step
+        now = np.asarray(w.nodes)
+        step = np.linalg.norm(now - prev, axis=1)
+        prev = now
+        moves += int(step.max() > 0.0)
+        worst = max(worst, float((step / limit).max()))
+        vz_max = max(vz_max, float(sim.particles.velocity[0][2]))
+    assert moves > 100
+    assert worst <= 1.0 + 1e-9
+    assert vz_max < 0.1
+    assert_balanced(w)
+
+
 @pytest.mark.parametrize("cubes,radius", [((1, 1, 6), 0.006), ((3, 3, 4), 0.012)])
 def test_fresh_faces_do_not_kick(cubes, radius):
     """A sphere resting on a column (or a block) of elements; the element under it is removed, one

@@ -62,6 +62,14 @@ constexpr int kMaxSubIterations = 64;
 constexpr int kMaxIntersectionRetries = 2;
 constexpr int kMaxHalvings = 8;
 constexpr double kScaleCap = 4.0;  // never move more than 4x the first-order displacement
+// No node travels more than this fraction of its element size (the smallest cbrt(6 V0) of the tets
+// at it) in one update. Why: a face's displacement is its debris over its nodes' share of exposed
+// area, so debris left on a sliver (a face squeezed small by earlier moves, or one that received
+// carried debris) asks its nodes for a depth far above the face's ripe depth; on the 2 mm strip at
+// f = 0.25 such batches moved nodes 1.4-2.7 mm, and a flank face swung up into the sphere and threw
+// it off (docs/collapse_mode.md). A node that uses up its budget is held still for the rest of the
+// update; the debris of faces left with no node free to move wears by removal.
+constexpr double kMaxTravelPerUpdate = 0.25;
 
 double cubic(const double c[4], double s) { return c[0] + s * (c[1] + s * (c[2] + s * c[3])); }
 
@@ -545,8 +553,13 @@ void CollapseStrategy::update(double time) {
     disp_.assign(w_.nodes_.size(), Vec3::Zero());
     node_mark_.assign(w_.nodes_.size(), -1);
     blocked_.assign(w_.nodes_.size(), 0);
+    travelled_.assign(w_.nodes_.size(), 0.0);
+    travel_limit_.assign(w_.nodes_.size(), std::numeric_limits<double>::infinity());
+    for (int v = 0; v < static_cast<int>(w_.nodes_.size()); ++v)
+      for (const int* p = w_.node_tets_.begin(v); p != w_.node_tets_.end(v); ++p)
+        travel_limit_[v] = std::min(travel_limit_[v], kMaxTravelPerUpdate * std::cbrt(6.0 * w_.vol0_[*p]));
   }
-  std::vector<int> blocked_list;
+  std::vector<int> blocked_list, travelled_list;
   auto removals = [&](std::vector<int>& doomed) {
     if (!w_.overfull_.empty()) w_.cascade(doomed);
     if (!doomed.empty()) w_.finalize(time, doomed);
@@ -648,6 +661,20 @@ void CollapseStrategy::update(double time) {
         clamped = true;
       }
     }
+    // The travel budget: the nodes that would pass theirs stop at it and are held still afterwards.
+    std::vector<int> spent;
+    for (int v : moved) {
+      const double len = disp_[v].norm();
+      const double left = travel_limit_[v] - travelled_[v];
+      if (!(s * len > left)) continue;
+      const double r = std::max(0.0, left / len);
+      if (r < s) {
+        s = r;
+        spent.clear();
+      }
+      spent.push_back(v);
+      clamped = true;
+    }
     if (clamped) ++clamps_;
     // 4. Validity. The move must take volume away: where the faces' normals disagree (a rough
     // patch, the rim of a hole) the field can leave the live volume as it is or grow it, and the
@@ -690,6 +717,15 @@ void CollapseStrategy::update(double time) {
     }
     w_.mesh_.move_vertices(moved, positions);
     travel_ += move_travel_;  // the step check_move measured for this very move
+    for (int v : moved) {
+      if (travelled_[v] == 0.0) travelled_list.push_back(v);
+      travelled_[v] += s * disp_[v].norm();
+    }
+    for (int v : spent)
+      if (!blocked_[v] && travelled_[v] >= travel_limit_[v] * (1.0 - 1e-9)) {
+        blocked_[v] = 1;
+        blocked_list.push_back(v);
+      }
     clear_marks();
     CompensatedSum realized;
     for (int t : affected) {
@@ -728,6 +764,7 @@ void CollapseStrategy::update(double time) {
     if (!clamped && doomed.empty() && s >= s_star) break;  // the debris is matched
   }
   for (int v : blocked_list) blocked_[v] = 0;
+  for (int v : travelled_list) travelled_[v] = 0.0;
   // What a capped or clamped update left (or debris carried onto faces late in it) waits for more
   // debris unless it is still ripe.
   ripe_ = false;

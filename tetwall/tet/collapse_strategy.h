@@ -65,6 +65,8 @@ class CollapseStrategy final : public WearStrategy {
   std::vector<Vec3> disp_;                // per node displacement of this move
   std::vector<int> node_mark_;            // per node local index, -1 when unused
   std::vector<uint8_t> blocked_;          // nodes held still for the rest of an update
+  std::vector<double> travelled_;         // per node, distance moved in this update
+  std::vector<double> travel_limit_;      // per node, most it may move in one update (derived)
   std::vector<int> local_of_;             // check_move: node -> corner index, -1 when unused
   std::vector<int> scratch_tris_, scratch_used_, scratch_around_, scratch_order_;
   std::vector<Vec3> scratch_pts_;
