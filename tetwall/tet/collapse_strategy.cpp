@@ -29,6 +29,10 @@
 //     they carry, and what that cannot pay is a debt the next debris repays (never more than one
 //     tet's remaining volume per degenerate tet). Their leftover debris carries behind them as in
 //     removal mode, onto the faces they uncover.
+//  3b. Travel budget. No node travels more than kMaxTravelPerUpdate of its element size in one
+//     update: s is cut to the first node reaching its budget, and that node is held still for the
+//     rest of the update (its faces' debris moves the other nodes, or wears by removal when none is
+//     left free).
 //  4. Validity (check_move; predicates in validity_checks.cpp: plain doubles where their rounding
 //     cannot change the answer, CGAL's exact predicates otherwise): the move must lose volume
 //     (the cubic at s below zero), every changed tet keeps a positive orientation (the clamp
