@@ -235,7 +235,6 @@ def test_collapse_moves_stay_within_a_quarter_element_and_do_not_throw_the_spher
         moves += int(step.max() > 0.0)
         worst = max(worst, float((step / limit).max()))
         vz_max = max(vz_max, float(sim.particles.velocity[0][2]))
-    print(moves, worst, vz_max)
     assert moves > 50
     assert worst <= 1.0 + 1e-9
     assert vz_max < 0.1
