@@ -514,8 +514,11 @@ def test_guard_names_the_strip_measurement_for_the_element_size_and_mode(mode, m
 def test_guard_measured_range_picks_the_nearest_strip_row_and_says_when_outside():
     from tetwear.model.walls.tet import guard as tg
     assert "elements of h = 1 mm (cbrt(6 V) = 1.13 mm) in collapse mode (collapse_move_fraction = 0) ran to " \
-           "a = 1.32 and stopped at a = 1.73" in tg.measured_range(1.1e-3, "collapse", 0.0)
-    assert "ran to a = 4.05 and stopped at a = 5.48" in tg.measured_range(1.7e-3, "collapse", 0.25)
+           "a = 7.4 and stopped at a = 10" in tg.measured_range(1.1e-3, "collapse", 0.0)
+    assert "ran to a = 12.25 and stopped at a = 15" in tg.measured_range(1.7e-3, "collapse", 0.0)
+    assert "ran to a = 10 and stopped at a = 12.25" in tg.measured_range(1.1e-3, "collapse", 0.25)
+    assert "(collapse_move_fraction = 0.25; measured at 0.25) ran at every a up to 15, the largest tried" \
+        in tg.measured_range(1.7e-3, "collapse", 0.25)
     far = tg.measured_range(0.03, "remove")
     assert "h = 4 mm" in far and "measured at cbrt(6 V) = 1.13-4.22 mm only" in far
     assert "this window" not in far                       # no window figures given, none stated

@@ -20,22 +20,23 @@ TET_LOST_TO_REMOVED = 1.0  # lost debris may not exceed removed volume (beyond o
 # (gmsh element size h in mm, the strip's cbrt(6 V) of its mean element in mm, the largest wear.acceleration
 # that ran to the end, the smallest that the guard stopped or None if none stopped up to STRIP_LARGEST_A).
 # Above STRIP_LARGEST_A the track itself wears deep into the 10 mm strip within the stroke (5.5 mm at a = 15
-# on 4 mm elements, 6.4 mm at a = 30), so larger a were not tried. A longer run can stop below the a that ran
-# here: 1.5 mm elements at f = 0.25 and a = 4.05 stopped at t = 0.59 s of a 1.2 s run, 1 mm elements at
-# f = 0 and a = 1 at t = 0.98 s of a 2 s run.
+# on 4 mm elements, 6.4 mm at a = 30), so larger a were not tried. The collapse rows are those of the code
+# that holds each node to a quarter of its element size per update. A longer run can stop well below the a
+# that ran here: 1 mm elements at a = 3 stopped at t = 0.62 s (f = 0) and 1.00 s (f = 0.25) of 1.2 s runs,
+# though at a = 1 both run the whole 2 s of sliding_sphere.toml.
 STRIP_RUN_TIME_S = 0.4
 STRIP_LARGEST_A = 15.0
 _SIZES = ((4, 4.22), (3, 3.20), (2, 2.21), (1.5, 1.68), (1, 1.13))
 STRIP_ACCELERATION = {
     "remove": [(h, c, 15, None) for h, c in _SIZES[:4]] + [(1, 1.13, 12.25, 15)],
-    "collapse": [(4, 4.22, 15, None), (3, 3.20, 10, 12.25), (2, 2.21, 10, 12.25), (1.5, 1.68, 10, 12.25),
-                 (1, 1.13, 1.32, 1.73)],
-    "collapse f=0.25": [(h, c, 15, None) for h, c in _SIZES[:3]] + [(1.5, 1.68, 4.05, 5.48), (1, 1.13, 1, 1.32)],
+    "collapse": [(h, c, 15, None) for h, c in _SIZES[:3]] + [(1.5, 1.68, 12.25, 15), (1, 1.13, 7.4, 10)],
+    "collapse f=0.25": [(h, c, 15, None) for h, c in _SIZES[:4]] + [(1, 1.13, 10, 12.25)],
 }
 # In scale-free terms, the debris per update (the stroke's mean) over the mean element volume at the last a
-# that ran: 0.042-0.057 at f = 0.25 on 1-1.5 mm, but 0.086 ran on 2 mm; 0.019-0.16 at f = 0 (1.5-3 mm); 0.52
-# in removal mode at 1 mm. It is no single bound; the guard reports its own window's figure (0.063-0.25 at the
-# strip's f = 0.25 stops: the sliding speed, and so the debris rate, varies along the stroke).
+# that ran: 0.16 (1.5 mm) and 0.31 (1 mm) at f = 0, 0.42 (1 mm) at f = 0.25, 0.52 in removal mode at 1 mm,
+# and 0.086-0.19 ran wherever nothing stopped (2 mm and 1.5 mm at a = 15). It is no single bound; the guard
+# reports its own window's figure (0.24-0.92 at the strip's collapse stops: the sliding speed, and so the
+# debris rate, varies along the stroke).
 STRIP_DOC = 'docs/collapse_mode.md, "Safe acceleration against element size"'
 
 
