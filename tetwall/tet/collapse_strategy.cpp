@@ -640,44 +640,53 @@ void CollapseStrategy::update(double time) {
         }
     std::sort(affected.begin(), affected.end());
     std::vector<std::array<double, 4>> coef(affected.size());
-    double total[4] = {Q, 0.0, 0.0, 0.0};  // Q + dL(s)
+    double total[4];  // Q + dL(s)
     auto d = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? disp_[v] : Vec3::Zero(); };
-    for (size_t i = 0; i < affected.size(); ++i) {
-      const Tet& e = w_.tets_[affected[i]];
-      const Vec3 e1 = w_.nodes_[e[1]] - w_.nodes_[e[0]], e2 = w_.nodes_[e[2]] - w_.nodes_[e[0]], e3 = w_.nodes_[e[3]] - w_.nodes_[e[0]];
-      const Vec3 d1 = d(e[1]) - d(e[0]), d2 = d(e[2]) - d(e[0]), d3 = d(e[3]) - d(e[0]);
-      auto& c = coef[i];
-      c[0] = w_.vol_[affected[i]];
-      c[1] = (det3(d1, e2, e3) + det3(e1, d2, e3) + det3(e1, e2, d3)) / 6.0;
-      c[2] = (det3(d1, d2, e3) + det3(d1, e2, d3) + det3(e1, d2, d3)) / 6.0;
-      c[3] = det3(d1, d2, d3) / 6.0;
-      for (int q = 1; q < 4; ++q) total[q] += c[q];
-    }
+    auto cubics = [&]() {
+      total[0] = Q;
+      total[1] = total[2] = total[3] = 0.0;
+      for (size_t i = 0; i < affected.size(); ++i) {
+        const Tet& e = w_.tets_[affected[i]];
+        const Vec3 e1 = w_.nodes_[e[1]] - w_.nodes_[e[0]], e2 = w_.nodes_[e[2]] - w_.nodes_[e[0]], e3 = w_.nodes_[e[3]] - w_.nodes_[e[0]];
+        const Vec3 d1 = d(e[1]) - d(e[0]), d2 = d(e[2]) - d(e[0]), d3 = d(e[3]) - d(e[0]);
+        auto& c = coef[i];
+        c[0] = w_.vol_[affected[i]];
+        c[1] = (det3(d1, e2, e3) + det3(e1, d2, e3) + det3(e1, e2, d3)) / 6.0;
+        c[2] = (det3(d1, d2, e3) + det3(d1, e2, d3) + det3(e1, d2, d3)) / 6.0;
+        c[3] = det3(d1, d2, d3) / 6.0;
+        for (int q = 1; q < 4; ++q) total[q] += c[q];
+      }
+    };
+    cubics();
     const double s_star = first_root(total, kScaleCap);
     double s = std::min(s_star, kScaleCap);
     // 3. Clamp at the first tet reaching the degeneracy limit.
     bool clamped = false;
-    for (size_t i = 0; i < affected.size(); ++i) {
-      double c[4] = {coef[i][0] - eps * w_.vol0_[affected[i]], coef[i][1], coef[i][2], coef[i][3]};
-      const double r = first_root(c, s);
-      if (r < s) {
-        s = r;
-        clamped = true;
+    auto clamp = [&]() {
+      for (size_t i = 0; i < affected.size(); ++i) {
+        double c[4] = {coef[i][0] - eps * w_.vol0_[affected[i]], coef[i][1], coef[i][2], coef[i][3]};
+        const double r = first_root(c, s);
+        if (r < s) {
+          s = r;
+          clamped = true;
+        }
       }
-    }
-    // The travel budget: the nodes that would pass theirs stop at it and are held still afterwards.
+    };
+    clamp();
+    // 3b. The travel budget: nodes this move would take past theirs move only to it (and are held
+    // still after the move); the cubics and the clamp are taken again for the field so cut.
     std::vector<int> spent;
     for (int v : moved) {
       const double len = disp_[v].norm();
-      const double left = travel_limit_[v] - travelled_[v];
+      const double left = std::max(0.0, travel_limit_[v] - travelled_[v]);
       if (!(s * len > left)) continue;
-      const double r = std::max(0.0, left / len);
-      if (r < s) {
-        s = r;
-        spent.clear();
-      }
+      disp_[v] *= left / (s * len);
       spent.push_back(v);
+    }
+    if (!spent.empty()) {
       clamped = true;
+      cubics();
+      clamp();
     }
     if (clamped) ++clamps_;
     // 4. Validity. The move must take volume away: where the faces' normals disagree (a rough
@@ -726,7 +735,7 @@ void CollapseStrategy::update(double time) {
       travelled_[v] += s * disp_[v].norm();
     }
     for (int v : spent)
-      if (!blocked_[v] && travelled_[v] >= travel_limit_[v] * (1.0 - 1e-9)) {
+      if (!blocked_[v]) {
         blocked_[v] = 1;
         blocked_list.push_back(v);
       }
