@@ -505,7 +505,7 @@ def test_guard_names_the_strip_measurement_for_the_element_size_and_mode(mode, m
     assert "safe range: wear.acceleration <= about " in msg and "at update_interval_steps = 1" in msg
     assert "this wall's elements are h = 2.5 mm" in msg
     # the nearest size measured on the strip (gmsh's 2 mm: cbrt(6 V) = 2.21 mm), this mode's row
-    assert "on the sliding-sphere strip, in runs of one stroke (0.4 s; longer runs stopped at smaller a), elements " \
+    assert "on the sliding-sphere strip, in runs of one stroke (0.4 s; longer runs may stop at smaller a), elements " \
            "of h = 2 mm (cbrt(6 V) = 2.21 mm) in " + named in msg
     assert "this window's debris per update was " in msg and tg.STRIP_DOC in msg
     assert tg.element_size(4e-5, 3750) == pytest.approx(0.004)            # cbrt(6 V): V = h^3 / 6
@@ -515,8 +515,9 @@ def test_guard_measured_range_picks_the_nearest_strip_row_and_says_when_outside(
     from tetwear.model.walls.tet import guard as tg
     assert "elements of h = 1 mm (cbrt(6 V) = 1.13 mm) in collapse mode (collapse_move_fraction = 0) ran to " \
            "a = 7.4 and stopped at a = 10" in tg.measured_range(1.1e-3, "collapse", 0.0)
-    assert "ran to a = 12.25 and stopped at a = 15" in tg.measured_range(1.7e-3, "collapse", 0.0)
-    assert "ran to a = 10 and stopped at a = 12.25" in tg.measured_range(1.1e-3, "collapse", 0.25)
+    assert "(collapse_move_fraction = 0) ran at every a up to 15, the largest tried" \
+        in tg.measured_range(1.7e-3, "collapse", 0.0)
+    assert "ran to a = 7.4 and stopped at a = 10" in tg.measured_range(1.1e-3, "collapse", 0.25)
     assert "(collapse_move_fraction = 0.25; measured at 0.25) ran at every a up to 15, the largest tried" \
         in tg.measured_range(1.7e-3, "collapse", 0.25)
     far = tg.measured_range(0.03, "remove")

@@ -21,22 +21,22 @@ TET_LOST_TO_REMOVED = 1.0  # lost debris may not exceed removed volume (beyond o
 # that ran to the end, the smallest that the guard stopped or None if none stopped up to STRIP_LARGEST_A).
 # Above STRIP_LARGEST_A the track itself wears deep into the 10 mm strip within the stroke (5.5 mm at a = 15
 # on 4 mm elements, 6.4 mm at a = 30), so larger a were not tried. The collapse rows are those of the code
-# that holds each node to a quarter of its element size per update. A longer run can stop well below the a
-# that ran here: 1 mm elements at a = 3 stopped at t = 0.62 s (f = 0) and 1.00 s (f = 0.25) of 1.2 s runs,
-# though at a = 1 both run the whole 2 s of sliding_sphere.toml.
+# that holds each node to a quarter of its element size per update (nodes a move would take past it move only
+# to it and are then held still). Runs longer than a stroke were measured only at smaller a: 1 mm elements at
+# a = 3 run 1.2 s at both f, 1.5 mm at f = 0.25 and a = 4.05 runs 1.2 s, and at a = 1 the 1 mm strip runs the
+# whole 2 s of sliding_sphere.toml at both f; how far a long run's limit lies below the stroke's is not known.
 STRIP_RUN_TIME_S = 0.4
 STRIP_LARGEST_A = 15.0
 _SIZES = ((4, 4.22), (3, 3.20), (2, 2.21), (1.5, 1.68), (1, 1.13))
 STRIP_ACCELERATION = {
     "remove": [(h, c, 15, None) for h, c in _SIZES[:4]] + [(1, 1.13, 12.25, 15)],
-    "collapse": [(h, c, 15, None) for h, c in _SIZES[:3]] + [(1.5, 1.68, 12.25, 15), (1, 1.13, 7.4, 10)],
-    "collapse f=0.25": [(h, c, 15, None) for h, c in _SIZES[:4]] + [(1, 1.13, 10, 12.25)],
+    "collapse": [(h, c, 15, None) for h, c in _SIZES[:4]] + [(1, 1.13, 7.4, 10)],
+    "collapse f=0.25": [(h, c, 15, None) for h, c in _SIZES[:4]] + [(1, 1.13, 7.4, 10)],
 }
 # In scale-free terms, the debris per update (the stroke's mean) over the mean element volume at the last a
-# that ran: 0.16 (1.5 mm) and 0.31 (1 mm) at f = 0, 0.42 (1 mm) at f = 0.25, 0.52 in removal mode at 1 mm,
-# and 0.086-0.19 ran wherever nothing stopped (2 mm and 1.5 mm at a = 15). It is no single bound; the guard
-# reports its own window's figure (0.24-0.92 at the strip's collapse stops: the sliding speed, and so the
-# debris rate, varies along the stroke).
+# that ran: 0.31 (1 mm) in collapse mode at both f, 0.52 in removal mode at 1 mm, and 0.086-0.19 ran wherever
+# nothing stopped (2 mm and 1.5 mm at a = 15). It is no single bound; the guard reports its own window's
+# figure (the sliding speed, and so the debris rate, varies along the stroke).
 STRIP_DOC = 'docs/collapse_mode.md, "Safe acceleration against element size"'
 
 
@@ -66,7 +66,7 @@ def measured_range(h_m: float, mode: str, move_fraction: float = 0.0, per_update
     sizes = [r[1] for r in rows]
     outside = "" if min(sizes) / 1.2 <= h_mm <= max(sizes) * 1.2 else \
         f" (measured at cbrt(6 V) = {min(sizes):g}-{max(sizes):g} mm only)"
-    text = (f"on the sliding-sphere strip, in runs of one stroke ({STRIP_RUN_TIME_S:g} s; longer runs stopped at "
+    text = (f"on the sliding-sphere strip, in runs of one stroke ({STRIP_RUN_TIME_S:g} s; longer runs may stop at "
             f"smaller a), elements of h = {h:g} mm "
             f"(cbrt(6 V) = {c:g} mm) in {desc} {seen}{outside}")
     if per_update is not None:
