@@ -792,6 +792,42 @@ TEST(TetWall, CollapseMatchesDebrisAndRemovalMode) {
 // updates the topology recomputed from scratch (Euler terms, parts, cavities, holes) agrees with
 // the kept one. At the end: a hole is open, hole numbers run 1, 2, ... in opening order, every
 // closing names an opened hole, and holes = openings - closings.
+TEST(TetWall, CollapseMovesNoNodeMoreThanAQuarterElementPerUpdate) {
+  // Ten element volumes of debris on one top face of a block of 1 cm cubes: its share of the
+  // exposed area asks its nodes for about half an element in one update, and the degenerating tets
+  // under it would let the sub-iterations take them further. No node may move more than a quarter
+  // of its element size, cbrt(6 V0) = h for these tets, per update; what cannot move waits or wears
+  // by removal, and the balance stays exact. Over a few updates the debris is worked off.
+  const double h = 0.01;
+  BoxMesh m = box_mesh(4, 4, 3, h);
+  TetWallParams p;
+  p.mode = TetWallMode::collapse;
+  TetWall w(m.nodes, m.tets, m.faces_on(2, 0), {}, p);
+  int top = -1;
+  for (int t = 0; t < w.tet_count() && top < 0; ++t)
+    for (int k = 0; k < 4 && top < 0; ++k) {
+      if (w.triangle_of(t, k) < 0) continue;
+      const Vec3i f = tet_face(m.tets[t], k);
+      const Vec3 c = (m.nodes[f[0]] + m.nodes[f[1]] + m.nodes[f[2]]) / 3.0;
+      if (std::abs(c.z() - 3 * h) < 1e-9 && std::abs(c.x() - 2 * h) < h && std::abs(c.y() - 2 * h) < h) top = w.triangle_of(t, k);
+    }
+  ASSERT_GE(top, 0);
+  deposit_on(w, top, 10.0 * h * h * h / 6.0);
+  double largest = 0.0;
+  for (int update = 0; update < 6; ++update) {
+    const std::vector<Vec3> before = w.nodes();
+    w.update(update * 1e-3);
+    expect_balanced(w);
+    for (size_t v = 0; v < before.size(); ++v) {
+      const double moved = (w.nodes()[v] - before[v]).norm();
+      largest = std::max(largest, moved);
+      EXPECT_LE(moved, 0.25 * h * (1.0 + 1e-9)) << "node " << v << " in update " << update;
+    }
+  }
+  EXPECT_GT(largest, 0.2 * h);  // the bound was reached, not skirted
+  EXPECT_GT(w.stats().removed_volume_m3, 5.0 * h * h * h / 6.0);
+}
+
 TEST(TetWall, CollapseBreaksThroughAPlateAndNumbersItsHoles) {
   const double h = 0.005;
   BoxMesh m = box_mesh(6, 6, 2, h);
