@@ -30,9 +30,11 @@
 //     tet's remaining volume per degenerate tet). Their leftover debris carries behind them as in
 //     removal mode, onto the faces they uncover.
 //  3b. Travel budget. No node travels more than kMaxTravelPerUpdate of its element size in one
-//     update: s is cut to the first node reaching its budget, and that node is held still for the
-//     rest of the update (its faces' debris moves the other nodes, or wears by removal when none is
-//     left free).
+//     update: the nodes a move would take past their budget move only to it (the field so cut gets
+//     its cubics and clamp again), all in the same pass, and are held still for the rest of the
+//     update (their faces' debris moves the other nodes, or wears by removal when none is left
+//     free). Cutting the whole move's scale at the first such node instead took one pass per node
+//     under fast wear.
 //  4. Validity (check_move; predicates in validity_checks.cpp: plain doubles where their rounding
 //     cannot change the answer, CGAL's exact predicates otherwise): the move must lose volume
 //     (the cubic at s below zero), every changed tet keeps a positive orientation (the clamp
@@ -71,8 +73,7 @@ constexpr double kScaleCap = 4.0;  // never move more than 4x the first-order di
 // area, so debris left on a sliver (a face squeezed small by earlier moves, or one that received
 // carried debris) asks its nodes for a depth far above the face's ripe depth; on the 2 mm strip at
 // f = 0.25 such batches moved nodes 1.4-2.7 mm, and a flank face swung up into the sphere and threw
-// it off (docs/collapse_mode.md). A node that uses up its budget is held still for the rest of the
-// update; the debris of faces left with no node free to move wears by removal.
+// it off (docs/collapse_mode.md, "Node travel per update").
 constexpr double kMaxTravelPerUpdate = 0.25;
 
 double cubic(const double c[4], double s) { return c[0] + s * (c[1] + s * (c[2] + s * c[3])); }
