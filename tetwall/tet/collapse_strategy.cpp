@@ -50,8 +50,8 @@
 //     pending debris wears by whole-element removal this update (the removal-mode accumulator,
 //     cascade and carry rule, with its lost-debris booking where nothing is behind). Debris on a
 //     face none of whose nodes may move wears by removal of its tet in the same way.
-// Sub-iterations repeat while debris is pending and the previous move was clamped, at most 64 per
-// update; what remains stays pending (held) for the next update.
+// Sub-iterations repeat while debris is pending and the previous move was clamped or cut by the
+// travel budget, at most 64 per update; what remains stays pending (held) for the next update.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -685,11 +685,10 @@ void CollapseStrategy::update(double time) {
       spent.push_back(v);
     }
     if (!spent.empty()) {
-      clamped = true;
       cubics();
       clamp();
     }
-    if (clamped) ++clamps_;
+    if (clamped) ++clamps_;  // degeneracy clamps only: a budget cut is not one
     // 4. Validity. The move must take volume away: where the faces' normals disagree (a rough
     // patch, the rim of a hole) the field can leave the live volume as it is or grow it, and the
     // scale cap would then book a negative removed volume; such faces wear by removal this time.
@@ -775,7 +774,7 @@ void CollapseStrategy::update(double time) {
       w_.dir_[t] = Vec3::Zero();
     }
     removals(doomed);
-    if (!clamped && doomed.empty() && s >= s_star) break;  // the debris is matched
+    if (!clamped && spent.empty() && doomed.empty() && s >= s_star) break;  // the debris is matched
   }
   for (int v : blocked_list) blocked_[v] = 0;
   for (int v : travelled_list) travelled_[v] = 0.0;
