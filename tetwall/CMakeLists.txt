@@ -13,6 +13,7 @@ add_library(tetwear_tetwall STATIC
   tet/removal_strategy.cpp
   tet/collapse_strategy.cpp
   tet/validity_checks.cpp
+  tet/clearance.cpp
 )
 target_include_directories(tetwear_tetwall PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(tetwear_tetwall PUBLIC tetwear_core PRIVATE tetwear_options CGAL::CGAL)

@@ -40,9 +40,9 @@
 //     (the cubic at s below zero), every changed tet keeps a positive orientation (the clamp
 //     ensures it; the exact test guards against rounding: such a move is halved), and no moved
 //     exposed triangle intersects another moved one or an unmoved exposed triangle near it (the
-//     surface's grid, queried per moved triangle: only the moved nodes' star is looked at; a moved
-//     triangle whose cached clearance outlasts the surface's travel is tested only against the
-//     triangles around its corners, see check_move). A move
+//     surface's grid, queried per moved triangle: only the moved nodes' star is looked at; a
+//     triangle whose cached clearance outlasts the surface's travel meets none and is not tested,
+//     see check_move). A move
 //     that would make the surface pass through itself -- a pit bottom reaching a face uncovered
 //     below it, the material between already gone -- is not made: the moved nodes of the
 //     intersecting triangles are held still for the rest of the update and the move is recomputed
@@ -53,9 +53,11 @@
 // Sub-iterations repeat while debris is pending and the previous move was clamped or cut by the
 // travel budget, at most 64 per update; what remains stays pending (held) for the next update.
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 
+#include "clearance.h"
 #include "collapse_strategy.h"
 #include "tet_wall.h"
 #include "validity_checks.h"
@@ -120,42 +122,25 @@ double first_root(const double c[4], double hi) {
 
 double det3(const Vec3& a, const Vec3& b, const Vec3& c) { return a.dot(b.cross(c)); }
 
-// A lower bound on the distance between triangles A and B (0 when they may touch): the largest gap
-// between their projections on a few axes (the two normals, each triangle's in-plane edge normals,
-// the coordinate axes); any unit direction's gap bounds the distance from below. Rounding is paid
-// by a margin of 1e-10 of the triangles' extent, far above the error of these few products.
-double separation_lower_bound(const Vec3 A[3], const Vec3 B[3]) {
-  const Vec3 o = A[0];
-  Vec3 a[3], b[3];
-  double extent = 0.0;
-  for (int i = 0; i < 3; ++i) {
-    a[i] = A[i] - o;
-    b[i] = B[i] - o;
-    extent = std::max({extent, a[i].cwiseAbs().maxCoeff(), b[i].cwiseAbs().maxCoeff()});
+// Sorts the non-negative ids ascending and drops repeats, as std::sort and std::unique would.
+// Where the ids are dense in their range (the tets or triangles around a patch of moved nodes),
+// a bitset over the range does it in O(range / 64 + n), several times faster than sorting the
+// thousands of ids one update gathers.
+void sort_unique_ids(std::vector<int>& ids, std::vector<uint64_t>& bits) {
+  if (ids.empty()) return;
+  const int hi = *std::max_element(ids.begin(), ids.end());
+  const size_t words = static_cast<size_t>(hi) / 64 + 1;
+  if (words > 4 * ids.size()) {
+    std::sort(ids.begin(), ids.end());
+    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    return;
   }
-  double best = 0.0;
-  auto axis = [&](const Vec3& u) {
-    const double len = u.norm();
-    if (!(len > 0.0)) return;
-    double alo = a[0].dot(u), ahi = alo, blo = b[0].dot(u), bhi = blo;
-    for (int i = 1; i < 3; ++i) {
-      const double pa = a[i].dot(u), pb = b[i].dot(u);
-      alo = std::min(alo, pa);
-      ahi = std::max(ahi, pa);
-      blo = std::min(blo, pb);
-      bhi = std::max(bhi, pb);
-    }
-    best = std::max(best, std::max(blo - ahi, alo - bhi) / len);
-  };
-  const Vec3 na = (a[1] - a[0]).cross(a[2] - a[0]), nb = (b[1] - b[0]).cross(b[2] - b[0]);
-  axis(na);
-  axis(nb);
-  for (int k = 0; k < 3; ++k) {
-    axis((a[(k + 1) % 3] - a[k]).cross(na));
-    axis((b[(k + 1) % 3] - b[k]).cross(nb));
-    axis(Vec3::Unit(k));
-  }
-  return std::max(0.0, best - 1e-10 * extent);
+  if (bits.size() < words) bits.resize(words, 0);
+  for (int id : ids) bits[static_cast<size_t>(id) >> 6] |= uint64_t{1} << (id & 63);
+  ids.clear();
+  for (size_t k = 0; k < words; ++k)
+    for (uint64_t b = bits[k]; b != 0; b &= b - 1) ids.push_back(static_cast<int>(64 * k) + std::countr_zero(b));
+  std::fill(bits.begin(), bits.begin() + words, 0);
 }
 
 }  // namespace
@@ -239,7 +224,7 @@ void CollapseStrategy::load_state(StateReader& r) {
   clearance_.clear();
   clearance_ref_.clear();
   no_measure_until_.clear();
-  travel_ = clearance_reach_ = 0.0;
+  travel_ = clearance_reach_ = clearance_horizon_ = 0.0;
   w_.added_triangles_.clear();
   ripe_ = false;
   for (int slot : pending_faces_) ripe_ = ripe_ || ripe(slot);
@@ -289,7 +274,10 @@ void CollapseStrategy::pending_to_accumulators() {
 // grid finds within its bounding ball; boxes first, then triangles_intersect (plain-double filters,
 // CGAL's exact predicates only where those cannot decide). Nothing scans the whole surface.
 int CollapseStrategy::check_move_all_pairs(const std::vector<int>& moved, const std::vector<int>& affected, double s,
-                                           std::vector<int>& involved) {
+                                           double travel_after, std::vector<int>& involved) {
+  // check_move's covered triangles, by index in the same sorted list of moved triangles: pairs
+  // that cannot meet are not looked at (the same pairs are found, in the same order).
+  const std::vector<uint8_t>& safe = scratch_safe_;
   auto pos = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? Vec3(w_.nodes_[v] + s * disp_[v]) : w_.nodes_[v]; };
   for (int t : affected) {
     const Tet& e = w_.tets_[t];
@@ -300,8 +288,7 @@ int CollapseStrategy::check_move_all_pairs(const std::vector<int>& moved, const 
   tris.clear();
   for (int v : moved)
     for (int id : mesh.triangles_at(v)) tris.push_back(id);
-  std::sort(tris.begin(), tris.end());
-  tris.erase(std::unique(tris.begin(), tris.end()), tris.end());
+  sort_unique_ids(tris, scratch_bits_);
   const int n_moved = static_cast<int>(tris.size());
   // Local corner list: each node once, moved nodes at their new position.
   if (local_of_.size() != w_.nodes_.size()) local_of_.assign(w_.nodes_.size(), -1);
@@ -353,18 +340,21 @@ int CollapseStrategy::check_move_all_pairs(const std::vector<int>& moved, const 
     for (int oj = oi + 1; oj < n_moved && pairs.size() < kMaxPairs; ++oj) {
       const int j = order[oj];
       if (boxes[j].lo.x() > boxes[i].hi.x()) break;
+      if (safe[i] || safe[j]) continue;
       if (overlap(boxes[i], boxes[j]) && triangles_intersect(pts, loc[i], loc[j])) pairs.push_back({tris[i], tris[j]});
     }
   }
   // Moved against the unmoved triangles near each.
   std::vector<int>& around = scratch_around_;
   for (int i = 0; i < n_moved && pairs.size() < kMaxPairs; ++i) {
+    if (safe[i]) continue;
     const Vec3 a = pts[loc[i][0]], b = pts[loc[i][1]], c = pts[loc[i][2]];
     const Vec3 m = (a + b + c) / 3.0;
     const double r = std::sqrt(std::max({(a - m).squaredNorm(), (b - m).squaredNorm(), (c - m).squaredNorm()}));
     around.clear();
     mesh.grid().query(m, r, [&](int id) {
-      if (mesh.alive(id) && !std::binary_search(tris.begin(), tris.begin() + n_moved, id)) around.push_back(id);
+      if (mesh.alive(id) && !std::binary_search(tris.begin(), tris.begin() + n_moved, id) && !clearance_holds(id, travel_after))
+        around.push_back(id);
     });
     for (int id : around) {
       const Vec3i& f = mesh.triangle(id);
@@ -386,12 +376,23 @@ int CollapseStrategy::check_move_all_pairs(const std::vector<int>& moved, const 
   return 2;
 }
 
+bool CollapseStrategy::clearance_holds(int id, double travel_after) const {
+  if (!w_.params_.collapse_filtered_checks) return false;
+  return static_cast<size_t>(id) < clearance_.size() && clearance_[id] >= 0.0 &&
+         2.0 * (travel_after - clearance_ref_[id]) < clearance_[id];
+}
+
 void CollapseStrategy::forget_clearances_near_added() {
   const TriangleMesh& mesh = w_.mesh_;
   if (clearance_.size() < static_cast<size_t>(mesh.triangle_slots())) {
     clearance_.resize(mesh.triangle_slots(), -1.0);
     clearance_ref_.resize(mesh.triangle_slots(), 0.0);
     no_measure_until_.resize(mesh.triangle_slots(), 0.0);
+  }
+  // Past the horizon every clearance held has expired (travel only grows): nothing to forget.
+  if (!(travel_ < clearance_horizon_)) {
+    w_.added_triangles_.clear();
+    return;
   }
   for (int id : w_.added_triangles_) {
     clearance_[id] = -1.0;
@@ -407,13 +408,15 @@ void CollapseStrategy::forget_clearances_near_added() {
   w_.added_triangles_.clear();
 }
 
-// The filtered pass: the same answer as check_move_all_pairs, with fewer pairs looked at. A moved
-// triangle whose clearance (collapse_strategy.h) outlasts the surface's travel is tested only
-// against the triangles around its corners (the only ones it can fold onto); the others are queried
-// in the surface's grid as before, within a ball large enough to measure their clearance after the
-// move, which is kept when the move passes (every move check_move passes is made). When any pair
-// intersects, check_move_all_pairs lists the pairs, so the nodes held still are the same as without
-// the filter.
+// The filtered pass: the same answer as testing every pair, with fewer pairs looked at. A triangle
+// whose clearance (collapse_strategy.h) outlasts the surface's travel can meet no triangle; the
+// others are tested against the moved triangles by a sweep and against the unmoved ones through
+// the surface's grid, within a ball large enough to measure their clearance after the move when
+// moves are small, which is kept when the move passes (every move check_move passes is made). When
+// any pair intersects, check_move_all_pairs lists the pairs, so the nodes held still are the same
+// as without the filter (TetWallParams::collapse_filtered_checks turns it off; test_clearance.cpp
+// compares the two move by move). The clearance of a pair that already intersects is 0, so the
+// filter stays exact where the surface already passes through itself.
 int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vector<int>& affected, double s,
                                  std::vector<int>& involved) {
   auto pos = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? Vec3(w_.nodes_[v] + s * disp_[v]) : w_.nodes_[v]; };
@@ -430,8 +433,7 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
   tris.clear();
   for (int v : moved)
     for (int id : mesh.triangles_at(v)) tris.push_back(id);
-  std::sort(tris.begin(), tris.end());
-  tris.erase(std::unique(tris.begin(), tris.end()), tris.end());
+  sort_unique_ids(tris, scratch_bits_);
   const int n_moved = static_cast<int>(tris.size());
   if (local_of_.size() != w_.nodes_.size()) local_of_.assign(w_.nodes_.size(), -1);
   std::vector<Vec3>& pts = scratch_pts_;
@@ -471,14 +473,17 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
   loc.resize(n_moved);
   std::vector<uint8_t>& safe = scratch_safe_;
   safe.assign(n_moved, 0);
+  // A triangle whose clearance outlasts the surface's travel after this move meets no triangle:
+  // not those sharing no corner with it, nor those around its corners (corner_clearance).
+  auto covered = [&](int id) { return clearance_holds(id, travel_after); };
   for (int i = 0; i < n_moved; ++i) {
     const int id = tris[i];
     const Vec3i& f = mesh.triangle(id);
     loc[i] = Vec3i(local(f[0]), local(f[1]), local(f[2]));
     boxes[i] = box_of(loc[i]);
-    safe[i] = static_cast<size_t>(id) < clearance_.size() && clearance_[id] >= 0.0 &&
-              2.0 * (travel_after - clearance_ref_[id]) < clearance_[id];
+    safe[i] = covered(id);
   }
+  if (!w_.params_.collapse_filtered_checks) safe.assign(n_moved, 0);
   // Moved triangles by id (-1: not moved), for the pairs below.
   if (moved_index_.size() < static_cast<size_t>(mesh.triangle_slots())) moved_index_.resize(mesh.triangle_slots(), -1);
   for (int i = 0; i < n_moved; ++i) moved_index_[tris[i]] = i;
@@ -486,39 +491,42 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
   std::vector<double>& clear = scratch_clearance_;
   clear.assign(n_moved, -1.0);
   std::vector<int>& around = scratch_around_;
-  // Each pair once: a pair of moved triangles is tested by the one with the smaller index among
-  // those that find it (an unsafe one finds all near it; a safe one those at its corners).
-  auto test = [&](int i, int id) {
-    const int j = moved_index_[id];
-    if (j == i) return false;
-    if (j >= 0 && j < i && (!safe[j] || share_vertex(mesh.triangle(tris[i]), mesh.triangle(id)))) return false;
-    if (j >= 0) return overlap(boxes[i], boxes[j]) && triangles_intersect(pts, loc[i], loc[j]);
-    const Vec3i& f = mesh.triangle(id);
-    const Vec3i g(local(f[0]), local(f[1]), local(f[2]));
-    return overlap(boxes[i], box_of(g)) && triangles_intersect(pts, loc[i], g);
-  };
-  for (int i = 0; i < n_moved && !hit; ++i) {
-    const Vec3i& fi = mesh.triangle(tris[i]);
-    if (safe[i]) {
-      // Only the triangles around its corners can meet it.
-      for (int q = 0; q < 3 && !hit; ++q)
-        for (int id : mesh.triangles_at(fi[q]))
-          if (test(i, id)) {
-            hit = true;
-            break;
-          }
-      continue;
+  // Only pairs of triangles neither of which is covered can meet. Moved against moved: a sweep
+  // along x over the boxes of the moved triangles not covered. Moved against unmoved: the grid,
+  // queried around each moved triangle not covered (the unmoved triangles are where the grid has
+  // them, so a ball holding the moved triangle finds all that can meet it).
+  bool any_uncovered = false;
+  for (int i = 0; i < n_moved; ++i) any_uncovered = any_uncovered || !safe[i];
+  if (any_uncovered) {
+    std::vector<int>& order = scratch_order_;
+    order.clear();
+    for (int i = 0; i < n_moved; ++i)
+      if (!safe[i]) order.push_back(i);
+    std::sort(order.begin(), order.end(), [&](int x, int y) { return boxes[x].lo.x() < boxes[y].lo.x(); });
+    for (size_t oi = 0; oi < order.size() && !hit; ++oi) {
+      const int i = order[oi];
+      for (size_t oj = oi + 1; oj < order.size(); ++oj) {
+        const int j = order[oj];
+        if (boxes[j].lo.x() > boxes[i].hi.x()) break;
+        if (overlap(boxes[i], boxes[j]) && triangles_intersect(pts, loc[i], loc[j])) {
+          hit = true;
+          break;
+        }
+      }
     }
+  }
+  for (int i = 0; i < n_moved && !hit; ++i) {
+    if (safe[i]) continue;
+    const Vec3i& fi = mesh.triangle(tris[i]);
     const Vec3 T[3] = {pts[loc[i][0]], pts[loc[i][1]], pts[loc[i][2]]};
     const Vec3 m = (T[0] + T[1] + T[2]) / 3.0;
     const double r = std::sqrt(std::max({(T[0] - m).squaredNorm(), (T[1] - m).squaredNorm(), (T[2] - m).squaredNorm()}));
     // Clearance sought up to r beyond the triangle; moved triangles sit up to `step` from where the
-    // grid has them (so every one that can meet it is found too). Only worth measuring when moves
-    // are small against the triangle (else it is used up by the next few moves): after a large
-    // move the ball holds only what can meet the moved triangle.
+    // grid has them (so every one within r is found too). Only worth measuring when moves are small
+    // against the triangle (else it is used up by the next few moves).
     const bool measure = step < 0.05 * r && !(travel_after < no_measure_until_[tris[i]]);
     around.clear();
-    mesh.grid().query(m, (measure ? 2.0 * r : r) + step, [&](int id) {
+    mesh.grid().query(m, measure ? 2.0 * r + step : r, [&](int id) {
       if (mesh.alive(id) && id != tris[i]) around.push_back(id);
     });
     double c = measure ? r : -1.0;
@@ -528,16 +536,26 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
         const Vec3 G[3] = {pos(f[0]), pos(f[1]), pos(f[2])};
         c = std::min(c, separation_lower_bound(T, G));
       }
-      if (test(i, id)) {
+      if (moved_index_[id] >= 0 || covered(id)) continue;
+      const Vec3i g(local(f[0]), local(f[1]), local(f[2]));
+      if (overlap(boxes[i], box_of(g)) && triangles_intersect(pts, loc[i], g)) {
         hit = true;
         break;
       }
     }
+    // The triangles around its corners: how far each is from folding onto it or meeting it.
+    if (measure && !hit)
+      for (int q = 0; q < 3; ++q)
+        for (int id : mesh.triangles_at(fi[q]))
+          if (id != tris[i]) {
+            const Vec3i& f = mesh.triangle(id);
+            c = std::min(c, corner_clearance(pts, loc[i], Vec3i(local(f[0]), local(f[1]), local(f[2]))));
+          }
     clear[i] = c;
   }
   for (int i = 0; i < n_moved; ++i) moved_index_[tris[i]] = -1;
   for (int v : used) local_of_[v] = -1;
-  if (hit) return check_move_all_pairs(moved, affected, s, involved);
+  if (hit) return check_move_all_pairs(moved, affected, s, travel_after, involved);
   for (int i = 0; i < n_moved; ++i) {
     if (safe[i]) continue;
     clearance_[tris[i]] = clear[i];  // -1 where not measured
@@ -547,6 +565,7 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
     // half the largest one held.
     if (clear[i] >= 0.0 && clear[i] < 8.0 * step) no_measure_until_[tris[i]] = travel_after + 8.0 * clear[i] + 0.5 * clearance_reach_;
     clearance_reach_ = std::max(clearance_reach_, clear[i]);
+    if (clear[i] >= 0.0) clearance_horizon_ = std::max(clearance_horizon_, travel_after + 0.5 * clear[i]);
   }
   move_travel_ = step;
   return 0;
@@ -639,7 +658,7 @@ void CollapseStrategy::update(double time) {
           w_.visit_epoch_[*p] = ep;
           affected.push_back(*p);
         }
-    std::sort(affected.begin(), affected.end());
+    sort_unique_ids(affected, scratch_bits_);
     std::vector<std::array<double, 4>> coef(affected.size());
     double total[4];  // Q + dL(s)
     auto d = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? disp_[v] : Vec3::Zero(); };
@@ -666,6 +685,10 @@ void CollapseStrategy::update(double time) {
     auto clamp = [&]() {
       for (size_t i = 0; i < affected.size(); ++i) {
         double c[4] = {coef[i][0] - eps * w_.vol0_[affected[i]], coef[i][1], coef[i][2], coef[i][3]};
+        // No root in (0, s] when the terms in s cannot outweigh c0 there (a margin far above the
+        // rounding of first_root's evaluations): most tets are far from their limit.
+        const double reach = s * (std::abs(c[1]) + s * (std::abs(c[2]) + s * std::abs(c[3])));
+        if (c[0] > 0.0 && reach * (1.0 + 1e-12) < c[0]) continue;
         const double r = first_root(c, s);
         if (r < s) {
           s = r;

@@ -47,7 +47,9 @@ class CollapseStrategy final : public WearStrategy {
   // The same answer from every pair that can intersect (check_move's filtered pass finds whether
   // one does; this one, run only then, lists the pairs in the order that decides `involved`).
   int check_move_all_pairs(const std::vector<int>& moved, const std::vector<int>& affected, double s,
-                           std::vector<int>& involved);
+                           double travel_after, std::vector<int>& involved);
+  // Triangle id's cached clearance still holds once the surface has travelled travel_after.
+  bool clearance_holds(int id, double travel_after) const;
   // Drops the clearances of the triangles near those the wall added since the last call.
   void forget_clearances_near_added();
 
@@ -74,16 +76,19 @@ class CollapseStrategy final : public WearStrategy {
   std::vector<uint8_t> scratch_safe_;
   std::vector<int> moved_index_;          // check_move: triangle id -> index among the moved, or -1
   // Clearance cache (not state: empty after load, which only costs full checks). clearance_[T] is a
-  // lower bound on the distance from exposed triangle T to every exposed triangle sharing no vertex
-  // with it, taken when the surface had travelled travel_ = clearance_ref_[T] (-1: unknown).
-  // travel_ sums, over the moves made, the largest node displacement of each, so no point of the
-  // surface has moved more than travel_ - clearance_ref_[T] since; while 2 (travel after the move -
-  // clearance_ref_[T]) < clearance_[T], a move of T cannot make it meet a triangle it shares no
-  // vertex with, and only its neighbours around its corners need testing.
+  // lower bound on how far points must move before exposed triangle T meets another exposed
+  // triangle (its distance to those sharing no corner with it, corner_clearance for those around
+  // its corners: clearance.h), taken when the surface had travelled travel_ = clearance_ref_[T]
+  // (-1: unknown). travel_ sums, over the moves made, the largest node displacement of each, so no
+  // point of the surface has moved more than travel_ - clearance_ref_[T] since; while 2 (travel
+  // after the move - clearance_ref_[T]) < clearance_[T], T meets no triangle and is not tested.
   std::vector<double> clearance_, clearance_ref_;
   std::vector<double> no_measure_until_;  // travel before which T's clearance is not measured again
   double travel_ = 0.0, clearance_reach_ = 0.0, move_travel_ = 0.0;
+  // The travel after which every clearance held has expired: max of clearance_ref_ + clearance_ / 2.
+  double clearance_horizon_ = 0.0;
   std::vector<Vec3i> scratch_loc_;
+  std::vector<uint64_t> scratch_bits_;    // sort_unique_ids' bitset (all zero between calls)
 };
 
 }  // namespace tw

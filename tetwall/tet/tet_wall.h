@@ -75,6 +75,10 @@ struct TetWallParams {
   // costs cubics and validity checks around its nodes), so far cheaper at low wear rates, but on the
   // thin plate 0.25 delayed the breakthrough (docs/collapse_mode.md), hence the default 0.
   double collapse_move_fraction = 0.0;
+  // Collapse mode: a move's validity check skips the pairs of triangles that cannot meet (cached
+  // clearances: collapse_strategy.cpp, check_move), with the same answers as testing every pair.
+  // Off only to check that claim.
+  bool collapse_filtered_checks = true;
   // Options of the exposed surface's contact geometry.
   TriangleMeshOptions surface;
 };
