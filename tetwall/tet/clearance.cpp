@@ -9,6 +9,7 @@
 #include <cmath>
 
 #include "core/triangle_geometry.h"
+#include "validity_checks.h"
 
 namespace tw {
 
@@ -137,14 +138,8 @@ double separation_lower_bound(const Vec3 A[3], const Vec3 B[3]) {
 }
 
 double corner_clearance(const std::vector<Vec3>& pts, const Vec3i& h, const Vec3i& g) {
-  int hs[3], gs[3], n_shared = 0;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j)
-      if (h[i] == g[j]) {
-        hs[n_shared] = i;
-        gs[n_shared] = j;
-        ++n_shared;
-      }
+  int hs[3], gs[3];
+  const int n_shared = shared_corners(h, g, hs, gs);
   const Vec3 H[3] = {pts[h[0]], pts[h[1]], pts[h[2]]}, G[3] = {pts[g[0]], pts[g[1]], pts[g[2]]};
   if (n_shared == 0) return separation_lower_bound(H, G);
   if (n_shared >= 3) return 0.0;

@@ -89,14 +89,8 @@ int exact_tet_orientation(const Vec3& a, const Vec3& b, const Vec3& c, const Vec
 
 bool triangles_intersect(const std::vector<Vec3>& pts, const Vec3i& h, const Vec3i& g) {
   // Shared vertices: positions in h and g.
-  int hs[3], gs[3], n_shared = 0;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j)
-      if (h[i] == g[j]) {
-        hs[n_shared] = i;
-        gs[n_shared] = j;
-        ++n_shared;
-      }
+  int hs[3], gs[3];
+  const int n_shared = shared_corners(h, g, hs, gs);
   if (n_shared >= 3) return true;  // the same triangle twice
   // Filters in plain doubles (certain answers only; the exact tests below decide the rest).
   {

@@ -9,6 +9,20 @@
 
 namespace tw {
 
+// The corners triangles h and g share: hs[k] and gs[k] are the k-th shared corner's positions in h
+// and in g. Returns how many they share (3: the same triangle).
+inline int shared_corners(const Vec3i& h, const Vec3i& g, int hs[3], int gs[3]) {
+  int n = 0;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      if (h[i] == g[j]) {
+        hs[n] = i;
+        gs[n] = j;
+        ++n;
+      }
+  return n;
+}
+
 // Exact sign of det[b-a, c-a, d-a]: +1 positive volume, 0 degenerate (coplanar), -1 inverted.
 int exact_tet_orientation(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d);
 
