@@ -483,7 +483,6 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
     boxes[i] = box_of(loc[i]);
     safe[i] = covered(id);
   }
-  if (!w_.params_.collapse_filtered_checks) safe.assign(n_moved, 0);
   // Moved triangles by id (-1: not moved), for the pairs below.
   if (moved_index_.size() < static_cast<size_t>(mesh.triangle_slots())) moved_index_.resize(mesh.triangle_slots(), -1);
   for (int i = 0; i < n_moved; ++i) moved_index_[tris[i]] = i;
