@@ -756,7 +756,9 @@ TEST(TetWall, CollapseMatchesDebrisAndRemovalMode) {
     // (plus rounding of the total, as in the balance)
     const double rounding = 1e-12 * wc.stats().total_debris_m3;
     for (int t = 0; t < wc.tet_count(); ++t) {
-      if (wc.alive(t)) EXPECT_LT(wc.pending_debris(t), 4 * fraction * wc.original_volume(t) + rounding) << "tet " << t;
+      if (wc.alive(t)) {
+        EXPECT_LT(wc.pending_debris(t), 4 * fraction * wc.original_volume(t) + rounding) << "tet " << t;
+      }
     }
     const TetWallStats sr = wr.stats(), sc = wc.stats();
     EXPECT_NEAR(sr.total_debris_m3, given_r, 1e-12 * given_r);
@@ -855,7 +857,9 @@ TEST(TetWall, CollapseBreaksThroughAPlateAndNumbersItsHoles) {
     ASSERT_GE(s.removed_volume_m3 - prev.removed_volume_m3, -1e-15 * s.total_debris_m3) << "step " << step;
     ASSERT_GE(s.lost_debris_m3 - prev.lost_debris_m3, 0.0) << "step " << step;
     ASSERT_GE(s.holes, 0) << "step " << step;
-    if (step % 25 == 0) ASSERT_EQ(w.verify(false), "") << "step " << step;
+    if (step % 25 == 0) {
+      ASSERT_EQ(w.verify(false), "") << "step " << step;
+    }
     if (step_of_hole < 0 && s.holes > 0) {
       step_of_hole = step;
       removed_at_hole = s.removed_volume_m3;
