@@ -57,29 +57,6 @@ void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>
   }
 }
 
-void sort_unique(std::vector<int>& ids, std::vector<uint8_t>& mark) {
-  if (ids.empty()) return;
-  const auto [lo, hi] = std::minmax_element(ids.begin(), ids.end());
-  const size_t first = static_cast<size_t>(*lo), range = static_cast<size_t>(*hi) - first + 1;
-  // Reading the range costs about a byte per id in it; sorting about log2(k) compares per id.
-  size_t log2k = 1;
-  while ((size_t{1} << log2k) < ids.size()) ++log2k;
-  if (range > 4 * log2k * ids.size()) {
-    for (int v : ids) mark[v] = 0;
-    std::sort(ids.begin(), ids.end());
-    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-    return;
-  }
-  for (int v : ids) mark[v] = 1;   // repeats mark once
-  ids.clear();
-  uint8_t* m = mark.data() + first;
-  for (size_t k = 0; k < range; ++k)
-    if (m[k]) {
-      m[k] = 0;
-      ids.push_back(static_cast<int>(first + k));
-    }
-}
-
 double SweptCubic::magnitude(double s) const {
   return std::abs(c1 * s) + std::abs(c2 * s * s) + std::abs(c3 * s * s * s);
 }

@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/sort_unique.h"
 #include "core/vec.h"
 
 namespace tw {
@@ -48,11 +49,6 @@ void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>
 void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>& vertices,
                         std::vector<uint8_t>& mark, std::vector<int>& out, bool ascending = true);
 
-// Sorts `ids` ascending and drops repeats, as std::sort + std::unique would. Where the ids are dense
-// in their range (a few hundred contact patches on one wall are), it marks them in `mark` (one
-// byte per possible id, all zero on entry and on return) and reads the range in order instead:
-// O(k + range) rather than O(k log k), and the same result.
-void sort_unique(std::vector<int>& ids, std::vector<uint8_t>& mark);
 
 // Signed tetrahedron volume det(b - a, c - a, d - a) / 6: positive when d lies on the side that
 // (b - a) x (c - a) points to. Inline: the thesis measure calls it for every tetrahedron of every

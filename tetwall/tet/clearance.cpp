@@ -20,21 +20,20 @@ double gap_along(const Vec3& u, const Vec3* A, int na, const Vec3* B, int nb) {
   const double len = u.norm();
   if (!(len > 0.0)) return 0.0;
   const Vec3 o = A[0];
-  double alo = 0.0, ahi = 0.0, blo = (B[0] - o).dot(u), bhi = blo, extent = 0.0;
-  for (int i = 0; i < na; ++i) {
-    const Vec3 a = A[i] - o;
-    const double pa = a.dot(u);
-    alo = std::min(alo, pa);
-    ahi = std::max(ahi, pa);
-    extent = std::max(extent, a.cwiseAbs().maxCoeff());
-  }
-  for (int i = 0; i < nb; ++i) {
-    const Vec3 b = B[i] - o;
-    const double pb = b.dot(u);
-    blo = std::min(blo, pb);
-    bhi = std::max(bhi, pb);
-    extent = std::max(extent, b.cwiseAbs().maxCoeff());
-  }
+  double extent = 0.0;
+  auto span = [&](const Vec3* P, int n, double& lo, double& hi) {
+    lo = hi = (P[0] - o).dot(u);
+    for (int i = 0; i < n; ++i) {
+      const Vec3 x = P[i] - o;
+      const double px = x.dot(u);
+      lo = std::min(lo, px);
+      hi = std::max(hi, px);
+      extent = std::max(extent, x.cwiseAbs().maxCoeff());
+    }
+  };
+  double alo, ahi, blo, bhi;
+  span(A, na, alo, ahi);
+  span(B, nb, blo, bhi);
   return std::max(0.0, std::max(blo - ahi, alo - bhi) / len - 1e-10 * extent);
 }
 
@@ -104,37 +103,14 @@ double segment_triangle_bound(const Vec3& a, const Vec3& b, const Vec3 T[3]) {
 // The separating-axis candidates: the two normals, each triangle's in-plane edge normals, the
 // coordinate axes; any unit direction's gap bounds the distance from below.
 double separation_lower_bound(const Vec3 A[3], const Vec3 B[3]) {
-  const Vec3 o = A[0];
-  Vec3 a[3], b[3];
-  double extent = 0.0;
-  for (int i = 0; i < 3; ++i) {
-    a[i] = A[i] - o;
-    b[i] = B[i] - o;
-    extent = std::max({extent, a[i].cwiseAbs().maxCoeff(), b[i].cwiseAbs().maxCoeff()});
-  }
-  double best = 0.0;
-  auto axis = [&](const Vec3& u) {
-    const double len = u.norm();
-    if (!(len > 0.0)) return;
-    double alo = a[0].dot(u), ahi = alo, blo = b[0].dot(u), bhi = blo;
-    for (int i = 1; i < 3; ++i) {
-      const double pa = a[i].dot(u), pb = b[i].dot(u);
-      alo = std::min(alo, pa);
-      ahi = std::max(ahi, pa);
-      blo = std::min(blo, pb);
-      bhi = std::max(bhi, pb);
-    }
-    best = std::max(best, std::max(blo - ahi, alo - bhi) / len);
-  };
-  const Vec3 na = (a[1] - a[0]).cross(a[2] - a[0]), nb = (b[1] - b[0]).cross(b[2] - b[0]);
-  axis(na);
-  axis(nb);
+  const Vec3 na = (A[1] - A[0]).cross(A[2] - A[0]), nb = (B[1] - B[0]).cross(B[2] - B[0]);
+  double best = std::max(gap_along(na, A, 3, B, 3), gap_along(nb, A, 3, B, 3));
   for (int k = 0; k < 3; ++k) {
-    axis((a[(k + 1) % 3] - a[k]).cross(na));
-    axis((b[(k + 1) % 3] - b[k]).cross(nb));
-    axis(Vec3::Unit(k));
+    best = std::max(best, gap_along((A[(k + 1) % 3] - A[k]).cross(na), A, 3, B, 3));
+    best = std::max(best, gap_along((B[(k + 1) % 3] - B[k]).cross(nb), A, 3, B, 3));
+    best = std::max(best, gap_along(Vec3::Unit(k), A, 3, B, 3));
   }
-  return std::max(0.0, best - 1e-10 * extent);
+  return best;
 }
 
 double corner_clearance(const std::vector<Vec3>& pts, const Vec3i& h, const Vec3i& g) {

@@ -53,11 +53,11 @@
 // Sub-iterations repeat while debris is pending and the previous move was clamped or cut by the
 // travel budget, at most 64 per update; what remains stays pending (held) for the next update.
 #include <algorithm>
-#include <bit>
 #include <cmath>
 #include <limits>
 
 #include "clearance.h"
+#include "core/sort_unique.h"
 #include "collapse_strategy.h"
 #include "tet_wall.h"
 #include "validity_checks.h"
@@ -121,27 +121,6 @@ double first_root(const double c[4], double hi) {
 }
 
 double det3(const Vec3& a, const Vec3& b, const Vec3& c) { return a.dot(b.cross(c)); }
-
-// Sorts the non-negative ids ascending and drops repeats, as std::sort and std::unique would.
-// Where the ids are dense in their range (the tets or triangles around a patch of moved nodes),
-// a bitset over the range does it in O(range / 64 + n), several times faster than sorting the
-// thousands of ids one update gathers.
-void sort_unique_ids(std::vector<int>& ids, std::vector<uint64_t>& bits) {
-  if (ids.empty()) return;
-  const int hi = *std::max_element(ids.begin(), ids.end());
-  const size_t words = static_cast<size_t>(hi) / 64 + 1;
-  if (words > 4 * ids.size()) {
-    std::sort(ids.begin(), ids.end());
-    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-    return;
-  }
-  if (bits.size() < words) bits.resize(words, 0);
-  for (int id : ids) bits[static_cast<size_t>(id) >> 6] |= uint64_t{1} << (id & 63);
-  ids.clear();
-  for (size_t k = 0; k < words; ++k)
-    for (uint64_t b = bits[k]; b != 0; b &= b - 1) ids.push_back(static_cast<int>(64 * k) + std::countr_zero(b));
-  std::fill(bits.begin(), bits.begin() + words, 0);
-}
 
 }  // namespace
 
@@ -288,7 +267,7 @@ int CollapseStrategy::check_move_all_pairs(const std::vector<int>& moved, const 
   tris.clear();
   for (int v : moved)
     for (int id : mesh.triangles_at(v)) tris.push_back(id);
-  sort_unique_ids(tris, scratch_bits_);
+  sort_unique(tris, id_mark(mesh.triangle_slots()));
   const int n_moved = static_cast<int>(tris.size());
   // Local corner list: each node once, moved nodes at their new position.
   if (local_of_.size() != w_.nodes_.size()) local_of_.assign(w_.nodes_.size(), -1);
@@ -376,6 +355,11 @@ int CollapseStrategy::check_move_all_pairs(const std::vector<int>& moved, const 
   return 2;
 }
 
+std::vector<uint8_t>& CollapseStrategy::id_mark(int ids) {
+  if (id_mark_.size() < static_cast<size_t>(ids)) id_mark_.resize(ids, 0);
+  return id_mark_;
+}
+
 bool CollapseStrategy::clearance_holds(int id, double travel_after) const {
   if (!w_.params_.collapse_filtered_checks) return false;
   return static_cast<size_t>(id) < clearance_.size() && clearance_[id] >= 0.0 &&
@@ -433,7 +417,7 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
   tris.clear();
   for (int v : moved)
     for (int id : mesh.triangles_at(v)) tris.push_back(id);
-  sort_unique_ids(tris, scratch_bits_);
+  sort_unique(tris, id_mark(mesh.triangle_slots()));
   const int n_moved = static_cast<int>(tris.size());
   if (local_of_.size() != w_.nodes_.size()) local_of_.assign(w_.nodes_.size(), -1);
   std::vector<Vec3>& pts = scratch_pts_;
@@ -473,15 +457,12 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
   loc.resize(n_moved);
   std::vector<uint8_t>& safe = scratch_safe_;
   safe.assign(n_moved, 0);
-  // A triangle whose clearance outlasts the surface's travel after this move meets no triangle:
-  // not those sharing no corner with it, nor those around its corners (corner_clearance).
-  auto covered = [&](int id) { return clearance_holds(id, travel_after); };
   for (int i = 0; i < n_moved; ++i) {
     const int id = tris[i];
     const Vec3i& f = mesh.triangle(id);
     loc[i] = Vec3i(local(f[0]), local(f[1]), local(f[2]));
     boxes[i] = box_of(loc[i]);
-    safe[i] = covered(id);
+    safe[i] = clearance_holds(id, travel_after);  // it meets no triangle (collapse_strategy.h)
   }
   // Moved triangles by id (-1: not moved), for the pairs below.
   if (moved_index_.size() < static_cast<size_t>(mesh.triangle_slots())) moved_index_.resize(mesh.triangle_slots(), -1);
@@ -494,23 +475,19 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
   // along x over the boxes of the moved triangles not covered. Moved against unmoved: the grid,
   // queried around each moved triangle not covered (the unmoved triangles are where the grid has
   // them, so a ball holding the moved triangle finds all that can meet it).
-  bool any_uncovered = false;
-  for (int i = 0; i < n_moved; ++i) any_uncovered = any_uncovered || !safe[i];
-  if (any_uncovered) {
-    std::vector<int>& order = scratch_order_;
-    order.clear();
-    for (int i = 0; i < n_moved; ++i)
-      if (!safe[i]) order.push_back(i);
-    std::sort(order.begin(), order.end(), [&](int x, int y) { return boxes[x].lo.x() < boxes[y].lo.x(); });
-    for (size_t oi = 0; oi < order.size() && !hit; ++oi) {
-      const int i = order[oi];
-      for (size_t oj = oi + 1; oj < order.size(); ++oj) {
-        const int j = order[oj];
-        if (boxes[j].lo.x() > boxes[i].hi.x()) break;
-        if (overlap(boxes[i], boxes[j]) && triangles_intersect(pts, loc[i], loc[j])) {
-          hit = true;
-          break;
-        }
+  std::vector<int>& order = scratch_order_;
+  order.clear();
+  for (int i = 0; i < n_moved; ++i)
+    if (!safe[i]) order.push_back(i);
+  std::sort(order.begin(), order.end(), [&](int x, int y) { return boxes[x].lo.x() < boxes[y].lo.x(); });
+  for (size_t oi = 0; oi < order.size() && !hit; ++oi) {
+    const int i = order[oi];
+    for (size_t oj = oi + 1; oj < order.size(); ++oj) {
+      const int j = order[oj];
+      if (boxes[j].lo.x() > boxes[i].hi.x()) break;
+      if (overlap(boxes[i], boxes[j]) && triangles_intersect(pts, loc[i], loc[j])) {
+        hit = true;
+        break;
       }
     }
   }
@@ -535,7 +512,7 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
         const Vec3 G[3] = {pos(f[0]), pos(f[1]), pos(f[2])};
         c = std::min(c, separation_lower_bound(T, G));
       }
-      if (moved_index_[id] >= 0 || covered(id)) continue;
+      if (moved_index_[id] >= 0 || clearance_holds(id, travel_after)) continue;
       const Vec3i g(local(f[0]), local(f[1]), local(f[2]));
       if (overlap(boxes[i], box_of(g)) && triangles_intersect(pts, loc[i], g)) {
         hit = true;
@@ -657,7 +634,7 @@ void CollapseStrategy::update(double time) {
           w_.visit_epoch_[*p] = ep;
           affected.push_back(*p);
         }
-    sort_unique_ids(affected, scratch_bits_);
+    sort_unique(affected, id_mark(w_.tet_count()));
     std::vector<std::array<double, 4>> coef(affected.size());
     double total[4];  // Q + dL(s)
     auto d = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? disp_[v] : Vec3::Zero(); };

@@ -48,6 +48,8 @@ class CollapseStrategy final : public WearStrategy {
   // one does; this one, run only then, lists the pairs in the order that decides `involved`).
   int check_move_all_pairs(const std::vector<int>& moved, const std::vector<int>& affected, double s,
                            double travel_after, std::vector<int>& involved);
+  // sort_unique's marks, for ids below `ids`.
+  std::vector<uint8_t>& id_mark(int ids);
   // Triangle id's cached clearance still holds once the surface has travelled travel_after.
   bool clearance_holds(int id, double travel_after) const;
   // Drops the clearances of the triangles near those the wall added since the last call.
@@ -88,7 +90,7 @@ class CollapseStrategy final : public WearStrategy {
   // The travel after which every clearance held has expired: max of clearance_ref_ + clearance_ / 2.
   double clearance_horizon_ = 0.0;
   std::vector<Vec3i> scratch_loc_;
-  std::vector<uint64_t> scratch_bits_;    // sort_unique_ids' bitset (all zero between calls)
+  std::vector<uint8_t> id_mark_;          // sort_unique's marks (all zero between calls)
 };
 
 }  // namespace tw
