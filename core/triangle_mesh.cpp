@@ -285,10 +285,12 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
       throw std::invalid_argument("triangle mesh: move_vertices: non-finite position for vertex " +
                                   std::to_string(ids[i]));
   }
-  double largest_move = 0.0;
+  // The largest move from the largest squared move: sqrt is monotone and correctly rounded, so
+  // one root gives the same value as a root per vertex.
+  double largest_move2 = 0.0;
   for (size_t i = 0; i < ids.size(); ++i)
-    largest_move = std::max(largest_move, (positions[i] - vertices_[ids[i]]).norm());
-  vertex_travel_m_ += largest_move;
+    largest_move2 = std::max(largest_move2, (positions[i] - vertices_[ids[i]]).squaredNorm());
+  vertex_travel_m_ += std::sqrt(largest_move2);
   // The triangles around the moved vertices, each once: the caller's list, or found here with a
   // mark per slot rather than a sort (the order in which they are re-indexed changes nothing that
   // queries return). The buffers are kept between calls: wear moves a few vertices every step.

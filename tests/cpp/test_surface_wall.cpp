@@ -475,6 +475,81 @@ TEST(ExactSolver, ReportedVolumeIsASeparatePassOnTheFinalField) {
     }
 }
 
+// triangle_swept_cubic leaves out the terms that are exactly zero (stage 0's second- and
+// third-order terms, stage 1's third-order term), and swept_volume_cubic the expansion of triangles
+// with at most one moving corner. The coefficients must be bit for bit those of the full
+// three-stage expansion written out here, which adds every term.
+TEST(SweptVolume, CubicIsTheFullExpansionBitForBit) {
+  auto full = [](const Vec3 p[3], const Vec3 d[3], const int id[3]) {
+    int order[3] = {0, 1, 2};
+    std::sort(order, order + 3, [&](int a, int b) { return id[a] < id[b]; });
+    const Vec3 a0 = p[1] - p[0], b0 = p[2] - p[0];
+    const Vec3 n0 = a0.cross(b0);
+    Vec3 u[3] = {Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
+    SweptCubic c;
+    for (int k = 0; k < 3; ++k) {
+      const int m = order[k];
+      const Vec3 a1 = u[1] - u[0], b1 = u[2] - u[0];
+      c.c1 += d[m].dot(n0);
+      c.c2 += d[m].dot(a0.cross(b1) + a1.cross(b0));
+      c.c3 += d[m].dot(a1.cross(b1));
+      u[m] = d[m];
+    }
+    c.c1 /= -6.0, c.c2 /= -6.0, c.c3 /= -6.0;
+    return c;
+  };
+  Rng rng(41);
+  const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+  int compared = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    Vec3 p[3], d[3];
+    const double scale = std::pow(10.0, rng.u(-3.0, 1.0)), reach = std::pow(10.0, rng.u(-14.0, -1.0));
+    for (int k = 0; k < 3; ++k) {
+      p[k] = Vec3(rng.u(0.5, 1.5), rng.u(-1.0, 1.0), rng.u(-1.0, 1.0)) * scale;
+      // Some corners do not move (exact zeros), some move along an axis (zero components).
+      const int kind = static_cast<int>(rng.u() * 3.0);
+      d[k] = kind == 0 ? Vec3(Vec3::Zero()) : kind == 1 ? Vec3(0.0, 0.0, -reach) : rng.vec(reach);
+    }
+    for (const auto& perm : perms) {
+      const int id[3] = {10 + perm[0], 10 + perm[1], 10 + perm[2]};
+      const SweptCubic a = triangle_swept_cubic(p, d, id), b = full(p, d, id);
+      ASSERT_EQ(std::memcmp(&a.c1, &b.c1, sizeof(double)), 0) << "trial " << trial;
+      ASSERT_EQ(std::memcmp(&a.c2, &b.c2, sizeof(double)), 0) << "trial " << trial;
+      ASSERT_EQ(std::memcmp(&a.c3, &b.c3, sizeof(double)), 0) << "trial " << trial;
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 18000);
+  // Over a patch, where most triangles have one moving corner (swept_volume_cubic takes those
+  // without the expansion), the sums must be the full expansions' sums in the same order.
+  const Mesh m = grid(12, 9, 0.3, 0.2, [](double x, double y) { return 0.01 * std::sin(9 * x) * y; });
+  for (int trial = 0; trial < 200; ++trial) {
+    std::vector<Vec3> d(m.x.size(), Vec3::Zero());
+    std::vector<int> moved;
+    for (size_t v = 0; v < m.x.size(); ++v)
+      if (rng.u() < 0.15) {
+        d[v] = rng.u() < 0.5 ? Vec3(0.0, 0.0, -1e-9 * rng.u(0.1, 1.0)) : rng.vec(1e-9);
+        moved.push_back(static_cast<int>(v));
+      }
+    if (moved.empty()) continue;
+    const VertexTriangles adj = build_vertex_triangles(static_cast<int>(m.x.size()), m.t);
+    std::vector<int> incident;
+    incident_triangles(adj, moved, incident);
+    SweptCubic expect;
+    for (int t : incident) {
+      Vec3 p[3], dd[3];
+      int id[3];
+      for (int k = 0; k < 3; ++k) id[k] = m.t[t][k], p[k] = m.x[id[k]], dd[k] = d[id[k]];
+      const SweptCubic ct = full(p, dd, id);
+      expect.c1 += ct.c1, expect.c2 += ct.c2, expect.c3 += ct.c3;
+    }
+    const SweptCubic got = swept_volume_cubic(m.x, m.t, d, incident);
+    ASSERT_EQ(std::memcmp(&got.c1, &expect.c1, sizeof(double)), 0) << "patch trial " << trial;
+    ASSERT_EQ(std::memcmp(&got.c2, &expect.c2, sizeof(double)), 0) << "patch trial " << trial;
+    ASSERT_EQ(std::memcmp(&got.c3, &expect.c3, sizeof(double)), 0) << "patch trial " << trial;
+  }
+}
+
 TEST(SweptVolume, SortUniqueMatchesSortAndUniqueOnDenseAndSparseIds) {
   std::mt19937 rng(5);
   for (int n : {1, 7, 300, 5000})

@@ -209,6 +209,18 @@ CubicRoot smallest_positive_root(const SweptCubic& v, double target, double tol)
 
 namespace {
 
+// The squared length of the shortest edge at vertex v.
+double shortest_edge2(const SweptMesh& mesh, int v) {
+  double edge2 = std::numeric_limits<double>::infinity();
+  const Vec3& x = mesh.vertices[v];
+  for (const int* t = mesh.adjacency.begin(v); t != mesh.adjacency.end(v); ++t) {
+    const Vec3i& tri = mesh.triangles[*t];
+    for (int k = 0; k < 3; ++k)
+      if (tri[k] != v) edge2 = std::min(edge2, (mesh.vertices[tri[k]] - x).squaredNorm());
+  }
+  return edge2;
+}
+
 // The largest s with |s d_v| <= shortest edge at v, over the moved vertices (infinite if none moves).
 double max_scale_by_edges(const SweptMesh& mesh, const std::vector<int>& moved, const std::vector<Vec3>& d,
                           int64_t* triangles_visited) {
@@ -216,16 +228,29 @@ double max_scale_by_edges(const SweptMesh& mesh, const std::vector<int>& moved, 
   for (int v : moved) {
     const double len = d[v].norm();
     if (!(len > 0.0)) continue;
-    double edge = std::numeric_limits<double>::infinity();
-    for (const int* t = mesh.adjacency.begin(v); t != mesh.adjacency.end(v); ++t) {
-      const Vec3i& tri = mesh.triangles[*t];
-      for (int k = 0; k < 3; ++k)
-        if (tri[k] != v) edge = std::min(edge, (mesh.vertices[tri[k]] - mesh.vertices[v]).norm());
-    }
-    s_max = std::min(s_max, edge / len);
+    // The shortest edge from its squared length: sqrt is monotone and correctly rounded, so the
+    // root of the least square is the least root, with one root per vertex instead of one per edge.
+    s_max = std::min(s_max, std::sqrt(shortest_edge2(mesh, v)) / len);
     *triangles_visited += mesh.adjacency.count(v);
   }
   return s_max;
+}
+
+// Might the scale s move some vertex v farther than its shortest edge, s |d_v| > edge_v? No when
+// s^2 |d_v|^2 <= edge_v^2 (1 - 1e-10) for every v: then s falls short of max_scale_by_edges's value
+// by far more than the rounding of its roots and quotients, so that test (the exact one, with a
+// root and a division per vertex) would not limit s either. Squares only: the common answer costs
+// neither.
+bool may_exceed_edges(const SweptMesh& mesh, const std::vector<int>& moved, const std::vector<Vec3>& d, double s,
+                      int64_t* triangles_visited) {
+  const double s2 = s * s;
+  for (int v : moved) {
+    const double len2 = d[v].squaredNorm();
+    if (!(len2 > 0.0)) continue;
+    *triangles_visited += mesh.adjacency.count(v);
+    if (!(s2 * len2 <= shortest_edge2(mesh, v) * (1.0 - 1e-10))) return true;
+  }
+  return false;
 }
 
 }  // namespace
@@ -253,7 +278,8 @@ SolveReport ExactSolver::solve(const SweptMesh& mesh, const std::vector<int>& mo
   r.rescalings = root.iterations;
   double s = root.s;
   bool limited = false;
-  if (p_.max_move_edge_fraction > 0.0 && s > 0.0) {
+  if (p_.max_move_edge_fraction > 0.0 && s > 0.0 &&
+      may_exceed_edges(mesh, moved, displacement, s / p_.max_move_edge_fraction, &r.triangles_visited)) {
     const double s_max = p_.max_move_edge_fraction * max_scale_by_edges(mesh, moved, displacement, &r.triangles_visited);
     if (s > s_max) s = s_max, limited = true;
   }

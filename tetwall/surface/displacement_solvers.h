@@ -64,8 +64,8 @@ class DisplacementSolver {
  public:
   virtual ~DisplacementSolver() = default;
   virtual std::string name() const = 0;
-  // Scales displacement[v] for every v in `moved` (ascending, unique; every vertex with a non-zero
-  // displacement must be listed) so the swept volume equals target_m3. Entries not in `moved` are
+  // Scales displacement[v] for every v in `moved` (unique, ascending where moved_ascending() says
+  // so; every vertex with a non-zero displacement must be listed) so the swept volume equals target_m3. Entries not in `moved` are
   // neither read beyond being zero nor written. `incident`: the triangles incident to `moved`, each
   // once, ascending (incident_triangles()); signed volumes are summed in that order. A caller that
   // updates every step builds it once and uses it for its other work on the same set.
@@ -73,6 +73,8 @@ class DisplacementSolver {
                             std::vector<Vec3>& displacement, double target_m3) const = 0;
   // false: solve() ignores `incident` (the caller may pass an empty list and save building it).
   virtual bool uses_incident_triangles() const { return true; }
+  // false: the order of `moved` changes nothing the solver computes (the caller may skip sorting it).
+  virtual bool moved_ascending() const { return true; }
   // The same, building `incident` here (tests, one-off calls).
   SolveReport solve(const SweptMesh& mesh, const std::vector<int>& moved, std::vector<Vec3>& displacement,
                     double target_m3) const;
@@ -117,6 +119,8 @@ class ExactSolver final : public DisplacementSolver {
  public:
   explicit ExactSolver(ExactSolverParams p = {});
   std::string name() const override { return "exact"; }
+  // It sums over `incident` (ascending); over `moved` it only scales and takes a minimum.
+  bool moved_ascending() const override { return false; }
   using DisplacementSolver::solve;
   SolveReport solve(const SweptMesh& mesh, const std::vector<int>& moved, const std::vector<int>& incident,
                     std::vector<Vec3>& displacement, double target_m3) const override;

@@ -196,7 +196,8 @@ void SurfaceWall::update(double t, int64_t step) {
   if (touched_.empty()) return;
   const double target = stats_.debris_pending_m3;
 
-  // The moved set: touched vertices and their companions, ascending (the thesis's loop order).
+  // The moved set: touched vertices and their companions, unique, ascending for a solver that
+  // needs it (the thesis's loop order).
   std::vector<int>& moved = moved_;
   std::vector<int>& groups = moved_groups_;
   moved.assign(touched_.begin(), touched_.end());
@@ -206,7 +207,12 @@ void SurfaceWall::update(double t, int64_t step) {
   std::sort(groups.begin(), groups.end());
   groups.erase(std::unique(groups.begin(), groups.end()), groups.end());
   for (int g : groups) moved.insert(moved.end(), groups_[g].begin(), groups_[g].end());
-  sort_unique(moved, vertex_mark_);
+  // touched_ holds each vertex once; only companions can repeat one.
+  if (!groups.empty() || solver_->moved_ascending()) sort_unique(moved, vertex_mark_);
+  // The triangles around the moved set, once per update: for the mesh's update of their records
+  // and, ascending, for a solver that sums over them (the exact solver's cubic is summed in that
+  // order; the thesis solver sums over its own tetrahedra).
+  incident_triangles(adjacency_, moved, triangle_mark_, incident_, solver_->uses_incident_triangles());
 
   for (int v : moved) scratch_[v] = pending_[v];
   // Companions: every member gets the group's summed displacement, once per update (Listing D.4;
@@ -217,10 +223,6 @@ void SurfaceWall::update(double t, int64_t step) {
     for (int v : groups_[g]) scratch_[v] = sum;
   }
 
-  // The triangles around the moved set, once per update: for the mesh's update of their records
-  // and, ascending, for a solver that sums over them (the exact solver's cubic and signed volume
-  // are summed in that order; the thesis solver sums over its own tetrahedra).
-  incident_triangles(adjacency_, moved, triangle_mark_, incident_, solver_->uses_incident_triangles());
   const SweptMesh sm{mesh_.vertices(), triangles_, adjacency_, connectivity_id_};
   last_report_ = solver_->solve(sm, moved, incident_, scratch_, target);
   const SolveReport& rep = last_report_;

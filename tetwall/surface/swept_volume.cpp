@@ -100,19 +100,30 @@ double triangle_swept_signed(const Vec3 p[3], const Vec3 d[3], const int id[3]) 
 SweptCubic triangle_swept_cubic(const Vec3 p[3], const Vec3 d[3], const int id[3]) {
   int order[3];
   move_order(id, order);
+  const int m0 = order[0], m1 = order[1], m2 = order[2];
   const Vec3 a0 = p[1] - p[0], b0 = p[2] - p[0];
   const Vec3 n0 = a0.cross(b0);
-  Vec3 u[3] = {Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};  // displacement of corners already moved
+  // Corners at stage k are p + s u (u: the displacements of the corners moved before), so the edge
+  // vectors are a0 + s a1, b0 + s b1 and the normal N(s) = a0 x b0 + s (a0 x b1 + a1 x b0) +
+  // s^2 a1 x b1; the tetrahedron is s d_m . N(s) / 6. At stage 0 nothing has moved (a1 = b1 = 0);
+  // at stage 1 one corner has, so a1 and b1 are equal or one of them is zero and a1 x b1 is exactly
+  // zero. Those terms add exactly +-0 to sums that start at +0, so they are left out: the
+  // coefficients are bit for bit those of the full three-stage expansion (the tests compare it).
   SweptCubic c;
-  for (int k = 0; k < 3; ++k) {
-    const int m = order[k];
-    // Corners at stage k are p + s u, so the edge vectors are a0 + s a1, b0 + s b1 and the normal
-    // N(s) = a0 x b0 + s (a0 x b1 + a1 x b0) + s^2 a1 x b1; the tetrahedron is s d_m . N(s) / 6.
+  c.c1 += d[m0].dot(n0);
+  Vec3 u[3] = {Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};  // displacement of corners already moved
+  u[m0] = d[m0];
+  {
     const Vec3 a1 = u[1] - u[0], b1 = u[2] - u[0];
-    c.c1 += d[m].dot(n0);
-    c.c2 += d[m].dot(a0.cross(b1) + a1.cross(b0));
-    c.c3 += d[m].dot(a1.cross(b1));
-    u[m] = d[m];
+    c.c1 += d[m1].dot(n0);
+    c.c2 += d[m1].dot(a0.cross(b1) + a1.cross(b0));
+  }
+  u[m1] = d[m1];
+  {
+    const Vec3 a1 = u[1] - u[0], b1 = u[2] - u[0];
+    c.c1 += d[m2].dot(n0);
+    c.c2 += d[m2].dot(a0.cross(b1) + a1.cross(b0));
+    c.c3 += d[m2].dot(a1.cross(b1));
   }
   c.c1 /= -6.0, c.c2 /= -6.0, c.c3 /= -6.0;
   return c;
@@ -159,6 +170,18 @@ SweptCubic swept_volume_cubic(const std::vector<Vec3>& vertices, const std::vect
   int id[3];
   for (int t : subset) {
     corners(vertices, displacement, triangles[t], p, d, id);
+    // Most triangles at the rim of a moved patch have one moving corner. Its cubic is linear:
+    // every second- and third-order term has a zero factor, and so do the stationary corners'
+    // first-order terms, so the full expansion is d_m . n0 / -6 plus exact zeros (which cannot
+    // change a sum that starts at +0). The same bits, without the expansion.
+    const int moving = (d[0] != Vec3::Zero()) + (d[1] != Vec3::Zero()) + (d[2] != Vec3::Zero());
+    if (moving <= 1) {
+      if (moving == 0) continue;
+      const int m = d[0] != Vec3::Zero() ? 0 : (d[1] != Vec3::Zero() ? 1 : 2);
+      const Vec3 a0 = p[1] - p[0], b0 = p[2] - p[0];
+      c.c1 += d[m].dot(a0.cross(b0)) / -6.0;
+      continue;
+    }
     const SweptCubic ct = triangle_swept_cubic(p, d, id);
     c.c1 += ct.c1, c.c2 += ct.c2, c.c3 += ct.c3;
   }
