@@ -165,11 +165,17 @@ double swept_volume_signed(const std::vector<Vec3>& vertices, const std::vector<
 SweptCubic swept_volume_cubic(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,
                               const std::vector<Vec3>& displacement, const std::vector<int>& subset,
                               int64_t* triangles_visited) {
-  SweptCubic c;
+  // Sums in registers (the result's memory would carry a store and a load from one triangle to
+  // the next), in the same order as adding to c term by term.
+  double c1 = 0.0, c2 = 0.0, c3 = 0.0;
   Vec3 p[3], d[3];
   int id[3];
-  for (int t : subset) {
-    corners(vertices, displacement, triangles[t], p, d, id);
+  // The triangles lie scattered over the wall (one patch per contact): a few ahead are prefetched.
+  constexpr size_t ahead = 8;
+  const size_t n = subset.size();
+  for (size_t i = 0; i < n; ++i) {
+    if (i + ahead < n) __builtin_prefetch(&triangles[subset[i + ahead]]);
+    corners(vertices, displacement, triangles[subset[i]], p, d, id);
     // Most triangles at the rim of a moved patch have one moving corner. Its cubic is linear:
     // every second- and third-order term has a zero factor, and so do the stationary corners'
     // first-order terms, so the full expansion is d_m . n0 / -6 plus exact zeros (which cannot
@@ -179,13 +185,15 @@ SweptCubic swept_volume_cubic(const std::vector<Vec3>& vertices, const std::vect
       if (moving == 0) continue;
       const int m = d[0] != Vec3::Zero() ? 0 : (d[1] != Vec3::Zero() ? 1 : 2);
       const Vec3 a0 = p[1] - p[0], b0 = p[2] - p[0];
-      c.c1 += d[m].dot(a0.cross(b0)) / -6.0;
+      c1 += d[m].dot(a0.cross(b0)) / -6.0;
       continue;
     }
     const SweptCubic ct = triangle_swept_cubic(p, d, id);
-    c.c1 += ct.c1, c.c2 += ct.c2, c.c3 += ct.c3;
+    c1 += ct.c1, c2 += ct.c2, c3 += ct.c3;
   }
   if (triangles_visited) *triangles_visited += static_cast<int64_t>(subset.size());
+  SweptCubic c;
+  c.c1 = c1, c.c2 = c2, c.c3 = c3;
   return c;
 }
 
