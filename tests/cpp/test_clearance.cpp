@@ -2,14 +2,17 @@
 // triangles whose corners all move by less than half its clearance cannot come to intersect, and
 // the wall's checks filtered by them decide every move as testing every pair does. The bounds are
 // checked against the exact predicates (triangles_intersect) on random configurations, the
-// filtered checks against testing every pair, move by move, on a worn block.
+// filtered checks against testing every pair, move by move, on a worn block, which must also keep
+// its surface embedded (the turn of boundary edges, tetwall/tet/edge_turns.h).
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 #include <random>
 
 #include "tet_test_meshes.h"
 #include "tetwall/tet/clearance.h"
+#include "tetwall/tet/edge_turns.h"
 #include "tetwall/tet/tet_wall.h"
 #include "tetwall/tet/validity_checks.h"
 
@@ -84,6 +87,29 @@ TEST(Clearance, NeighboursOnAFlatSurfaceKeepAClearanceOfTheirSize) {
   EXPECT_EQ(corner_clearance(folded, Vec3i(0, 1, 2), Vec3i(1, 0, 3)), 0.0);
 }
 
+TEST(EdgeTurns, InteriorAngleOfConvexFlatAndConcaveEdges) {
+  // The face (p, q, r) of the solid z <= 0 on x <= 0 (outward +z) and the face across edge pq.
+  const Vec3 p(0, 0, 0), q(0, 1, 0), r(-1, 0, 0);
+  const double pi = std::numbers::pi;
+  EXPECT_NEAR(interior_angle(p, q, r, Vec3(0, 0, -1)), pi / 2, 1e-12);     // a convex corner
+  EXPECT_NEAR(interior_angle(p, q, r, Vec3(1, 0, 0)), pi, 1e-12);          // flat
+  EXPECT_NEAR(interior_angle(p, q, r, Vec3(0, 0, 1)), 3 * pi / 2, 1e-12);  // a concave corner
+  // The tets of a fan from face to face give the same angle: two tets splitting the convex corner.
+  EXPECT_NEAR(dihedral_angle(p, q, r, Vec3(-1, 0, -1)) + dihedral_angle(p, q, Vec3(-1, 0, -1), Vec3(0, 0, -1)), pi / 2,
+              1e-12);
+  // A notch closing past zero exterior angle wraps; a ridge sharpening to nearly zero does not,
+  // nor does one passing through zero the other way round.
+  bool ambiguous = false;
+  EXPECT_TRUE(interior_angle_wraps(2 * pi - 0.01, 0.01, ambiguous));
+  EXPECT_FALSE(ambiguous);
+  EXPECT_FALSE(interior_angle_wraps(0.3, 0.02, ambiguous));
+  EXPECT_TRUE(interior_angle_wraps(0.02, 2 * pi - 0.01, ambiguous));
+  EXPECT_FALSE(interior_angle_wraps(pi, pi + 0.1, ambiguous));
+  EXPECT_FALSE(ambiguous);
+  EXPECT_FALSE(interior_angle_wraps(0.5, 3.0, ambiguous));
+  EXPECT_TRUE(ambiguous);  // a change of over pi / 2: the tets are summed instead
+}
+
 // A block of 4 mm cubes worn in collapse mode by random debris on random upward faces, `scale`
 // elements a face at most: nodes after every update, and the final stats.
 struct WornBlock {
@@ -118,7 +144,10 @@ WornBlock wear_block(bool filtered, double scale, int updates) {
       w.deposit(r, scale * u(rng) * v_el);
     }
     w.update(update * 1e-3);
-    EXPECT_EQ(w.verify(false), "") << "update " << update;
+    // The whole check, the embedding of the exposed surface included: without the turn check of
+    // edge_turns.h the rough block's surface passes through itself at update 41 (a removal exposes
+    // a face of tets that had wrapped over their neighbours).
+    EXPECT_EQ(w.verify(), "") << "update " << update;
     out.nodes.push_back(w.nodes());
   }
   out.stats = w.stats();
@@ -148,3 +177,4 @@ TEST(Clearance, FilteredChecksDecideEveryMoveAsTestingEveryPairDoes) {
 
 }  // namespace
 }  // namespace tw
+

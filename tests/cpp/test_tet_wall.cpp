@@ -767,12 +767,16 @@ TEST(TetWall, CollapseMatchesDebrisAndRemovalMode) {
     // The difference is what removal mode holds in partly worn tets (both balances are exact):
     // at most one element volume here, reached when the total is a whole number of elements.
     EXPECT_NEAR(sc.removed_volume_m3, sr.removed_volume_m3, v_el * (1 + 1e-9));
-    // Nothing found "no material" (the block is three elements deep), and collapse mode with moves
-    // at every update turns the debris into removed volume as it arrives: what it holds is rounding.
+    // Nothing found "no material" (the block is three elements deep).
     EXPECT_EQ(sc.lost_debris_m3, 0.0);
     EXPECT_EQ(sr.lost_debris_m3, 0.0);
     if (fraction == 0.0) {
-      EXPECT_NEAR(sc.removed_volume_m3, sc.total_debris_m3, 1e-12 * sc.total_debris_m3);
+      // Moves at every update turn the debris into removed volume as it arrives, except where a
+      // move would wrap the tets around an edge of the pit over each other (edge_turns.h): those
+      // faces' debris waits in their tets, as in removal mode, so collapse holds less than one
+      // element (removal may hold up to one).
+      EXPECT_LT(sc.total_debris_m3 - sc.removed_volume_m3, v_el);
+      EXPECT_GE(sc.removed_volume_m3, sr.removed_volume_m3 - 1e-12 * sc.total_debris_m3);
     } else {
       EXPECT_GT(sc.held_debris_m3, 0.0);  // the lag exists: no test that cannot fail
     }

@@ -57,6 +57,7 @@
 #include <limits>
 
 #include "clearance.h"
+#include "edge_turns.h"
 #include "core/sort_unique.h"
 #include "collapse_strategy.h"
 #include "tet_wall.h"
@@ -401,6 +402,46 @@ void CollapseStrategy::forget_clearances_near_added() {
 // as without the filter (TetWallParams::collapse_filtered_checks turns it off; test_clearance.cpp
 // compares the two move by move). The clearance of a pair that already intersects is 0, so the
 // filter stays exact where the surface already passes through itself.
+template <class Pos>
+bool CollapseStrategy::edge_wraps_in_move(int id, Pos pos) const {
+  const TriangleMesh& mesh = w_.mesh_;
+  auto turn_of_tets = [&](int p, int q) {
+    double turn = 0.0;
+    for (const int* it = w_.node_tets_.begin(p); it != w_.node_tets_.end(p); ++it) {
+      if (!w_.alive_[*it]) continue;
+      const Tet& x = w_.tets_[*it];
+      int other[2], n = 0;
+      bool has_q = false;
+      for (int k = 0; k < 4; ++k) {
+        if (x[k] == q) has_q = true;
+        else if (x[k] != p && n < 2) other[n++] = x[k];
+      }
+      if (has_q) turn += dihedral_angle(pos(p), pos(q), pos(other[0]), pos(other[1]));
+    }
+    return turn;
+  };
+  const Vec3i& f = mesh.triangle(id);
+  for (int k = 0; k < 3; ++k) {
+    const int p = f[k], q = f[(k + 1) % 3], r = f[(k + 2) % 3];
+    int across = -1, faces = 0;  // the exposed faces across edge pq, and the last one's third corner
+    for (int g : mesh.triangles_at(p)) {
+      const Vec3i& h = mesh.triangle(g);
+      if (g == id || (h[0] != q && h[1] != q && h[2] != q)) continue;
+      ++faces;
+      across = h[0] != p && h[0] != q ? h[0] : (h[1] != p && h[1] != q ? h[1] : h[2]);
+    }
+    bool ambiguous = faces != 1;
+    if (!ambiguous) {
+      const std::vector<Vec3>& x = w_.nodes_;
+      const double before = interior_angle(x[p], x[q], x[r], x[across]);
+      const double after = interior_angle(pos(p), pos(q), pos(r), pos(across));
+      if (interior_angle_wraps(before, after, ambiguous)) return true;
+    }
+    if (ambiguous && turns_full_circle(turn_of_tets(p, q))) return true;
+  }
+  return false;
+}
+
 int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vector<int>& affected, double s,
                                  std::vector<int>& involved) {
   auto pos = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? Vec3(w_.nodes_[v] + s * disp_[v]) : w_.nodes_[v]; };
@@ -464,6 +505,19 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
     boxes[i] = box_of(loc[i]);
     safe[i] = clearance_holds(id, travel_after);  // it meets no triangle (collapse_strategy.h)
   }
+  // The boundary edges must still turn through less than a full circle (edge_turns.h): positive
+  // tets can wrap over their neighbours, which no surface test sees. The turn of an edge changes
+  // continuously and, modulo 2 pi, it is the interior angle between the two exposed faces at the
+  // edge, so an edge can wrap only where one of its faces moves, and only by passing through a
+  // fold of the two (coplanar, third corners on one side), where their corner clearance is 0: a
+  // covered triangle's edges cannot wrap. The others' edges are judged from the faces' angle
+  // before and after the move; where that cannot tell (a change over pi / 2, or not two faces at
+  // the edge) the live tets around the edge are summed.
+  for (int i = 0; i < n_moved; ++i)
+    if (!safe[i] && edge_wraps_in_move(tris[i], pos)) {
+      for (int v : used) local_of_[v] = -1;
+      return 1;
+    }
   // Moved triangles by id (-1: not moved), for the pairs below.
   if (moved_index_.size() < static_cast<size_t>(mesh.triangle_slots())) moved_index_.resize(mesh.triangle_slots(), -1);
   for (int i = 0; i < n_moved; ++i) moved_index_[tris[i]] = i;
