@@ -65,8 +65,8 @@ class DisplacementSolver {
   virtual ~DisplacementSolver() = default;
   virtual std::string name() const = 0;
   // Scales displacement[v] for every v in `moved` (unique, ascending where moved_ascending() says
-  // so; every vertex with a non-zero displacement must be listed) so the swept volume equals target_m3. Entries not in `moved` are
-  // neither read beyond being zero nor written. `incident`: the triangles incident to `moved`, each
+  // so; every vertex with a non-zero displacement must be listed) so the swept volume equals
+  // target_m3. Entries not in `moved` are neither read beyond being zero nor written. `incident`: the triangles incident to `moved`, each
   // once, ascending (incident_triangles()); signed volumes are summed in that order. A caller that
   // updates every step builds it once and uses it for its other work on the same set.
   virtual SolveReport solve(const SweptMesh& mesh, const std::vector<int>& moved, const std::vector<int>& incident,

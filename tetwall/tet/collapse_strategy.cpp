@@ -393,15 +393,6 @@ void CollapseStrategy::forget_clearances_near_added() {
   w_.added_triangles_.clear();
 }
 
-// The filtered pass: the same answer as testing every pair, with fewer pairs looked at. A triangle
-// whose clearance (collapse_strategy.h) outlasts the surface's travel can meet no triangle; the
-// others are tested against the moved triangles by a sweep and against the unmoved ones through
-// the surface's grid, within a ball large enough to measure their clearance after the move when
-// moves are small, which is kept when the move passes (every move check_move passes is made). When
-// any pair intersects, check_move_all_pairs lists the pairs, so the nodes held still are the same
-// as without the filter (TetWallParams::collapse_filtered_checks turns it off; test_clearance.cpp
-// compares the two move by move). The clearance of a pair that already intersects is 0, so the
-// filter stays exact where the surface already passes through itself.
 template <class Pos>
 bool CollapseStrategy::edge_wraps_in_move(int id, Pos pos) const {
   const TriangleMesh& mesh = w_.mesh_;
@@ -442,6 +433,15 @@ bool CollapseStrategy::edge_wraps_in_move(int id, Pos pos) const {
   return false;
 }
 
+// The filtered pass: the same answer as testing every pair, with fewer pairs looked at. A triangle
+// whose clearance (collapse_strategy.h) outlasts the surface's travel can meet no triangle; the
+// others are tested against the moved triangles by a sweep and against the unmoved ones through
+// the surface's grid, within a ball large enough to measure their clearance after the move when
+// moves are small, which is kept when the move passes (every move check_move passes is made). When
+// any pair intersects, check_move_all_pairs lists the pairs, so the nodes held still are the same
+// as without the filter (TetWallParams::collapse_filtered_checks turns it off; test_clearance.cpp
+// compares the two move by move). The clearance of a pair that already intersects is 0, so the
+// filter stays exact where the surface already passes through itself.
 int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vector<int>& affected, double s,
                                  std::vector<int>& involved) {
   auto pos = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? Vec3(w_.nodes_[v] + s * disp_[v]) : w_.nodes_[v]; };
