@@ -185,6 +185,32 @@ def test_killed_run_resumes_bit_exact(scene_file, straight, tmp_path):
         assert np.array_equal(a.point_data[k], b.point_data[k]), k
 
 
+def test_terminated_run_checkpoints_and_resumes_bit_exact(scene_file, straight, tmp_path):
+    """SIGTERM (a batch scheduler's end of a job) stops a run as Ctrl-C does: a checkpoint where it
+    stands, exit status 130, and a resume that equals the uninterrupted run."""
+    ref_out, ref, ref_steps = straight
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+    cmd = [sys.executable, "-m", "tetwear.cli", "run", str(scene_file), "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
+    ckpt = out / "checkpoint.twck"
+    deadline = time.monotonic() + 60
+    while not ckpt.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    first = read_checkpoint(ckpt)[0]["step"] if ckpt.exists() else None
+    proc.send_signal(signal.SIGTERM)
+    err = proc.communicate()[1]
+    if proc.returncode == 0:
+        pytest.fail("the run finished before it could be terminated: make the scene longer")
+    assert proc.returncode == 130, err
+    assert "interrupted" in err
+    assert first is not None and read_checkpoint(ckpt)[0]["step"] >= first
+    r = subprocess.run(cmd + ["--resume"], env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert read(out, "stats.csv") == read(ref_out, "stats.csv")
+    assert read(out, "particles.pvd") == read(ref_out, "particles.pvd")
+
+
 def test_resume_refuses_another_scene(scene_file, straight, tmp_path):
     from tetwear.run.runner import Run
     from tetwear.model.scene import Scene

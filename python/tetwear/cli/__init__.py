@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 
 # numpy's OpenBLAS keeps a pool of threads that spin for a while after every call; the command's
@@ -28,7 +29,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate_like_ctrl_c(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv=None) -> int:
+    # A batch scheduler ends a job with SIGTERM: treat it as Ctrl-C, so that a run checkpoints
+    # where it stands and can be resumed (by default SIGTERM kills the process on the spot).
+    try:
+        signal.signal(signal.SIGTERM, _terminate_like_ctrl_c)
+    except ValueError:   # main() called from another thread than the main one: signals are not ours
+        pass
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

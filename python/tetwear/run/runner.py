@@ -155,6 +155,13 @@ class Run:
         except KeyboardInterrupt:
             progress.close()
             if len(writer.stats.lines) == len(writer.times):   # not stopped inside an output
+                # Stopped after the steps to an output but before it was written (Ctrl-C and SIGTERM
+                # land between any two statements): write it now, as the loop would have, or the
+                # resumed run, which starts after this step, would never write it.
+                now = int(model.sim.step_count)
+                if now % out_every == 0 and (not writer.times or writer.times[-1] != float(model.sim.time)):
+                    monitor.check()
+                    writer.write(len(writer.times))
                 self._checkpoint(ckpt_path, writer)
             self._note(f"interrupted at step {int(model.sim.step_count)} (t = {float(model.sim.time):.6g} s); "
                        f"continue with --resume", echo=True)
