@@ -209,16 +209,8 @@ CubicRoot smallest_positive_root(const SweptCubic& v, double target, double tol)
 
 namespace {
 
-// The squared length of the shortest edge at vertex v.
 double shortest_edge2(const SweptMesh& mesh, int v) {
-  double edge2 = std::numeric_limits<double>::infinity();
-  const Vec3& x = mesh.vertices[v];
-  for (const int* t = mesh.adjacency.begin(v); t != mesh.adjacency.end(v); ++t) {
-    const Vec3i& tri = mesh.triangles[*t];
-    for (int k = 0; k < 3; ++k)
-      if (tri[k] != v) edge2 = std::min(edge2, (mesh.vertices[tri[k]] - x).squaredNorm());
-  }
-  return edge2;
+  return tw::shortest_edge2(mesh.vertices, mesh.triangles, mesh.adjacency, v);
 }
 
 // The largest s with |s d_v| <= shortest edge at v, over the moved vertices (infinite if none moves).
@@ -228,8 +220,6 @@ double max_scale_by_edges(const SweptMesh& mesh, const std::vector<int>& moved, 
   for (int v : moved) {
     const double len = d[v].norm();
     if (!(len > 0.0)) continue;
-    // The shortest edge from its squared length: sqrt is monotone and correctly rounded, so the
-    // root of the least square is the least root, with one root per vertex instead of one per edge.
     s_max = std::min(s_max, std::sqrt(shortest_edge2(mesh, v)) / len);
     *triangles_visited += mesh.adjacency.count(v);
   }

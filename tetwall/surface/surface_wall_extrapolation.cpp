@@ -32,15 +32,14 @@ void SurfaceWall::vertex_sizes(const std::vector<int>& vertices, std::vector<dou
                                std::vector<double>& edge) const {
   const std::vector<Vec3>& x = mesh_.vertices();
   area.assign(vertices.size(), 0.0);
-  edge.assign(vertices.size(), std::numeric_limits<double>::infinity());
+  edge.assign(vertices.size(), 0.0);
   for (size_t i = 0; i < vertices.size(); ++i) {
     const int v = vertices[i];
     for (const int* t = adjacency_.begin(v); t != adjacency_.end(v); ++t) {
       const Vec3i& f = triangles_[*t];
       area[i] += 0.5 * (x[f[1]] - x[f[0]]).cross(x[f[2]] - x[f[0]]).norm() / 3.0;
-      for (int k = 0; k < 3; ++k)
-        if (f[k] != v) edge[i] = std::min(edge[i], (x[f[k]] - x[v]).norm());
     }
+    edge[i] = std::sqrt(shortest_edge2(x, triangles_, adjacency_, v));
   }
 }
 

@@ -15,6 +15,7 @@
 //
 // Sign: a swept volume is positive when the surface moves against its outward normal, i.e. into the
 // wall, the direction in which wear removes material.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -33,6 +34,19 @@ struct VertexTriangles {
   const int* end(int v) const { return tri.data() + offset[v + 1]; }
   int count(int v) const { return offset[v + 1] - offset[v]; }
 };
+
+// The squared length of the shortest edge at vertex v (its root is the shortest edge exactly: sqrt
+// is monotone and correctly rounded).
+inline double shortest_edge2(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,
+                             const VertexTriangles& adjacency, int v) {
+  double edge2 = INFINITY;
+  for (const int* t = adjacency.begin(v); t != adjacency.end(v); ++t) {
+    const Vec3i& tri = triangles[*t];
+    for (int k = 0; k < 3; ++k)
+      if (tri[k] != v) edge2 = std::min(edge2, (vertices[tri[k]] - vertices[v]).squaredNorm());
+  }
+  return edge2;
+}
 
 // Throws std::invalid_argument when a triangle names a vertex outside [0, vertex_count).
 VertexTriangles build_vertex_triangles(int vertex_count, const std::vector<Vec3i>& triangles);
