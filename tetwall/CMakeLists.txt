@@ -10,6 +10,7 @@ add_library(tetwear_tetwall STATIC
   tet/tet_wall.cpp
   tet/tet_wall_topology.cpp
   tet/tet_wall_extrapolation.cpp
+  tet/tet_wall_periodic.cpp
   tet/removal_strategy.cpp
   tet/collapse_strategy.cpp
   tet/validity_checks.cpp

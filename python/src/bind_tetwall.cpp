@@ -136,6 +136,14 @@ void bind_tetwall(nb::module_& m) {
            "shift_m"_a, "tolerance_m"_a = 1e-9,
            "marks boundary faces whose translate by +-shift_m (body frame) is another boundary face: "
            "the cut ends of a periodic slice, no side of the real wall; returns how many")
+      .def("join_periodic_ends",
+           [](TetWall& w, Arr3 shift, double tol) { return w.join_periodic_ends(vec(shift), tol); },
+           "shift_m"_a, "tolerance_m"_a = 1e-9,
+           "joins the cut ends of a periodic slice (removal mode, before the first update): end faces "
+           "exposed only where the tet across the seam is gone, carry across the seam, contacts with "
+           "the mesh's images at +-shift_m (body frame); returns how many end faces were paired")
+      .def_prop_ro("periodic_ends_joined", &TetWall::periodic_ends_joined,
+                   "whether join_periodic_ends paired any end faces")
       .def_prop_ro("periodic_cut_faces", &TetWall::periodic_cut_faces,
                    "how many boundary faces are marked as the cut ends of a periodic slice")
       .def("end_step", &TetWall::end_step, "t"_a, "step"_a, "what the simulation calls after every step")

@@ -579,6 +579,154 @@ TEST(TetWall, ChannelAlongThePeriodIsATunnel) {
   EXPECT_EQ(w.mark_periodic_cut_faces(Vec3(0, 2.5, 0), 1e-9), 0) << "no face has a translate there";
 }
 
+// A 4 x 3 x 3 block of unit cubes, one period (y in [0, 3]) of a slab periodic in y, anchored
+// at z = 0, its end faces joined.
+struct JoinedBlock {
+  BoxMesh m = box_mesh(4, 3, 3);
+  TetWall w{m.nodes, m.tets, m.faces_on(2, 0)};
+  int paired = w.join_periodic_ends(Vec3(0, 3, 0), 1e-9);
+};
+
+std::vector<WallTouch> touches_of(const TetWall& w, const Vec3& x, double r) {
+  std::vector<WallTouch> out;
+  w.touches(x, r, out);
+  return out;
+}
+
+TEST(TetWall, JoinedEndsAreNoSurface) {
+  JoinedBlock b;
+  BoxMesh m = box_mesh(4, 3, 3);
+  TetWall cut(m.nodes, m.tets, m.faces_on(2, 0));
+  EXPECT_EQ(b.paired, 2 * (4 * 3) * 2);   // two ends of 4 x 3 cubes, 2 triangles each
+  EXPECT_TRUE(b.w.periodic_ends_joined());
+  EXPECT_EQ(b.w.periodic_cut_faces(), b.paired);
+  EXPECT_EQ(cut.exposed_surface().live_triangle_count() - b.w.exposed_surface().live_triangle_count(), b.paired);
+  EXPECT_EQ(b.w.verify(), "");
+  // On the flat top, one contact of the right depth wherever the sphere is, on the seam too: the
+  // image's edge at the seam is covered by the face on this side (no double force at the seam).
+  for (double y : {0.0, 1e-9, 0.001, 0.2, 1.5, 2.8, 2.999, 3.0 - 1e-12})
+    for (double x : {1.3, 2.0}) {   // x = 2: on the cubes' shared edge too
+      const auto t = touches_of(b.w, Vec3(x, y, 3.45), 0.5);
+      ASSERT_EQ(t.size(), 1u) << "y = " << y << " x = " << x;
+      EXPECT_NEAR(t[0].overlap, 0.05, 1e-12);
+      EXPECT_NEAR(t[0].normal.z(), 1.0, 1e-12);
+    }
+  // Past the side x = 4, along the seam: one contact on the side face.
+  const auto side = touches_of(b.w, Vec3(4.3, 0.0, 1.5), 0.5);
+  ASSERT_EQ(side.size(), 1u);
+  EXPECT_NEAR(side[0].overlap, 0.2, 1e-12);
+  // A convex edge crossing the seam (the top edge at x = 4): one contact, along the edge normal.
+  const auto edge = touches_of(b.w, Vec3(4.2, 0.0, 3.2), 0.5);
+  ASSERT_EQ(edge.size(), 1u);
+  EXPECT_NEAR(edge[0].overlap, 0.5 - std::sqrt(0.08), 1e-12);
+  EXPECT_THROW(b.w.join_periodic_ends(Vec3(0, 3, 0), 1e-9), std::logic_error);
+  TetWallParams collapse;
+  collapse.mode = TetWallMode::collapse;
+  TetWall c(m.nodes, m.tets, m.faces_on(2, 0), {}, collapse);
+  EXPECT_THROW(c.join_periodic_ends(Vec3(0, 3, 0), 1e-9), std::invalid_argument);
+}
+
+TEST(TetWall, APitAtOneEndHasItsSideAcrossTheSeam) {
+  // The top cube at the low end goes. Its side towards y < 0 is the high end's cube, across the
+  // seam: that cube's end face is now exposed, and a sphere in the pit near y = 0 touches it (as
+  // an image one period down). Cut ends leave the pit open to y < 0.
+  for (bool joined : {true, false}) {
+    BoxMesh m = box_mesh(4, 3, 3);
+    TetWall w(m.nodes, m.tets, m.faces_on(2, 0));
+    if (joined) w.join_periodic_ends(Vec3(0, 3, 0), 1e-9);
+    remove_exactly(w, cube_tets(m, 1, 0, 2), 1.0);
+    EXPECT_EQ(w.verify(), "");
+    int exposed_ends = 0;
+    for (int t : cube_tets(m, 1, 2, 2))
+      for (int k = 0; k < 4; ++k) exposed_ends += w.periodic_cut_face(t, k) && w.triangle_of(t, k) >= 0;
+    EXPECT_EQ(exposed_ends, joined ? 2 : 0);   // cut ends are not marked here: 0 either way
+    const auto t = touches_of(w, Vec3(1.5, 0.3, 2.5), 0.4);
+    if (!joined) {
+      EXPECT_TRUE(t.empty());
+      continue;
+    }
+    ASSERT_EQ(t.size(), 1u);
+    EXPECT_NEAR(t[0].overlap, 0.1, 1e-12);
+    EXPECT_NEAR(t[0].normal.y(), 1.0, 1e-12);
+    EXPECT_NEAR(t[0].point.y(), 0.0, 1e-12) << "the image's face, one period down";
+    // The whole pit: floor, the two sides in x, the side in +y and the image's side, one each.
+    EXPECT_EQ(touches_of(w, Vec3(1.5, 0.5, 2.5), 0.55).size(), 5u);
+    // A sphere that straddles the seam above the intact top at x = 3 still has one contact.
+    EXPECT_EQ(touches_of(w, Vec3(3.5, 0.0, 3.45), 0.5).size(), 1u);
+  }
+}
+
+TEST(TetWall, CarryCrossesJoinedEnds) {
+  // Debris driven along -y at the low end: with joined ends its excess wears into the high end's
+  // cubes across the seam; with cut ends it finds no material behind (lost).
+  for (bool joined : {true, false}) {
+    BoxMesh m = box_mesh(4, 3, 3);
+    TetWall w(m.nodes, m.tets, m.faces_on(2, 0));
+    if (joined) w.join_periodic_ends(Vec3(0, 3, 0), 1e-9);
+    int tri = -1;
+    for (int t : cube_tets(m, 1, 0, 2))
+      for (int k = 0; k < 4 && tri < 0; ++k)
+        if (w.triangle_of(t, k) >= 0 && normal_of(w, w.triangle_of(t, k)).z() > 0.99) tri = w.triangle_of(t, k);
+    ASSERT_GE(tri, 0);
+    // Wear direction -y; 0.8 of debris: the column of three tets along -y in that cube (0.5),
+    // then on across the seam (the period is 3 cubes: far more would wear round it back here).
+    w.deposit(record(tri, Vec3::UnitY()), 0.8);
+    w.update(1.0);
+    expect_balanced(w);
+    EXPECT_EQ(w.verify(), "");
+    int across = 0;
+    for (int t : cube_tets(m, 1, 2, 2)) across += !w.alive(t);
+    const TetWallStats s = w.stats();
+    if (joined) {
+      EXPECT_EQ(s.lost_debris_m3, 0.0);
+      EXPECT_GT(across, 0) << "the front crossed the seam";
+    } else {
+      EXPECT_GT(s.lost_debris_m3, 0.5);   // what passed the first tet
+      EXPECT_EQ(across, 0);
+    }
+  }
+}
+
+TEST(TetWall, JoinedEndsCheckpointBitExactAndMatched) {
+  JoinedBlock a;
+  std::mt19937_64 g(3);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  auto wear = [&](TetWall& w, std::mt19937_64& rng, int n) {
+    std::uniform_real_distribution<double> v(0.0, 1.0);
+    for (int i = 0; i < n; ++i) {
+      std::vector<WallTouch> t;
+      const Vec3 c(0.5 + 3.0 * v(rng), 3.0 * v(rng), 3.3);   // across the seam too
+      w.touches(c, 0.5, t);
+      for (const WallTouch& x : t) {
+        WallContactRecord r = record(static_cast<int>(x.feature), x.normal);
+        r.point_body = x.point;
+        w.deposit(r, 0.05 * v(rng));
+      }
+      w.update(i);
+    }
+  };
+  wear(a.w, g, 60);
+  StateWriter sw;
+  a.w.save_state(sw);
+  JoinedBlock b;
+  StateReader sr(sw.data().data(), sw.data().size());
+  b.w.load_state(sr);
+  std::mt19937_64 g2 = g;
+  wear(a.w, g, 60);
+  wear(b.w, g2, 60);
+  StateWriter wa, wb;
+  a.w.save_state(wa);
+  b.w.save_state(wb);
+  EXPECT_EQ(wa.data(), wb.data());
+  EXPECT_EQ(b.w.verify(), "");
+  expect_balanced(b.w);
+  EXPECT_GT(b.w.stats().removed_elements, 0);
+  BoxMesh m = box_mesh(4, 3, 3);
+  TetWall cut(m.nodes, m.tets, m.faces_on(2, 0));
+  StateReader again(sw.data().data(), sw.data().size());
+  EXPECT_THROW(cut.load_state(again), std::runtime_error) << "a joined wall's checkpoint in a cut wall";
+}
+
 // b0 and b1 of the union of the live tets by GF(2) ranks of the boundary maps (independent of the
 // wall's incremental count): b0 = V - rank d1, b1 = E - rank d1 - rank d2.
 std::pair<int, int> betti01(const TetWall& w) {

@@ -147,22 +147,48 @@ def test_spheres_on_the_liner_near_the_periodic_ends_touch_it_once():
 
 
 def test_the_liner_slice_s_end_faces_are_its_periodic_cut():
-    # The scene marks the liner's faces at y = 0 and y = L (meshed alike, translates by the period)
-    # as periodic cut faces, no side of the real wall: a channel of removed elements that runs
-    # from one end to the other is a tunnel, not a hole through (TetWall.ChannelAlongThePeriodIsATunnel).
+    # The scene finds the liner's faces at y = 0 and y = L (meshed alike, translates by the period)
+    # and, in removal mode, joins them (TetWall.JoinedEndsAreNoSurface): they leave the contact
+    # surface, and they are periodic cut faces, no side of the real wall (a channel of removed
+    # elements from one end to the other is a tunnel, TetWall.ChannelAlongThePeriodIsATunnel).
+    # periodic_ends = "cut" keeps them in the surface; collapse mode cannot join them.
     pytest.importorskip("tetwear._core")
     d = {"simulation": {"end_time_s": 1e-4},
          "contact": {"model": "hertz_mindlin", "youngs_modulus_pa": 1e9, "poisson_ratio": 0.3},
          "domain": {"periodic": {"y": [0.0, L]}},
          "particles": [{"type": "list", "spheres": [[0.0, L / 2, 0.0, 0.01]], "density_kg_m3": 7800.0}],
          "walls": [{"type": "tet", "geo": str(MILL / "mill_liner.geo")}]}
-    wall = Scene.from_dict(d).build().walls[0]
-    verts, tris = (np.asarray(a) for a in wall.surface())
-    y = verts[tris][:, :, 1]
-    on_ends = int(np.sum(np.all(np.abs(y) < 1e-9, axis=1) | np.all(np.abs(y - L) < 1e-9, axis=1)))
-    assert on_ends > 100
-    assert wall.periodic_cut_faces == on_ends
+
+    def end_triangles(wall):
+        verts, tris = (np.asarray(a) for a in wall.surface())
+        y = verts[tris][:, :, 1]
+        return int(np.sum(np.all(np.abs(y) < 1e-9, axis=1) | np.all(np.abs(y - L) < 1e-9, axis=1)))
+
+    joined = Scene.from_dict(d).build().walls[0]
+    d["walls"][0]["periodic_ends"] = "cut"
+    cut = Scene.from_dict(d).build().walls[0]
+    assert end_triangles(cut) > 100
+    assert cut.periodic_cut_faces == end_triangles(cut) and not cut.periodic_ends_joined
+    assert joined.periodic_ends_joined and end_triangles(joined) == 0
+    assert joined.periodic_cut_faces == cut.periodic_cut_faces
+    assert joined.verify(False) == ""
+    d["walls"][0].update(periodic_ends="joined", mode="collapse")
+    with pytest.raises(SceneError) as e:
+        Scene.from_dict(d).build()
+    assert "walls[0].periodic_ends" in str(e.value) and "collapse" in str(e.value)
+    d["walls"][0].update(periodic_ends="auto")
+    assert not Scene.from_dict(d).build().walls[0].periodic_ends_joined
+    d["walls"][0].update(mode="remove", periodic_ends="joined",
+                         motion={"axis": [0.0, 0.0, 1.0], "angular_speed_rad_s": 1.0})
+    with pytest.raises(SceneError) as e:
+        Scene.from_dict(d).build()
+    assert "walls[0].motion.axis" in str(e.value)
+    d["walls"][0].pop("motion")
     d.pop("domain")
+    with pytest.raises(SceneError) as e:   # nothing to join without the periodic axis
+        Scene.from_dict(d).build()
+    assert "walls[0].periodic_ends" in str(e.value) and "along 0 axes" in str(e.value)
+    d["walls"][0]["periodic_ends"] = "auto"
     assert Scene.from_dict(d).build().walls[0].periodic_cut_faces == 0
 
 

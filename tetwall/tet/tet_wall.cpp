@@ -164,7 +164,9 @@ Vec3 TetWall::centroid(int t) const {
 
 void TetWall::touches(const Vec3& x, double r, std::vector<WallTouch>& out) const {
   const size_t first = out.size();
-  mesh_.touches(pose_.to_body(x), r, out);
+  const Vec3 xb = pose_.to_body(x);
+  mesh_.touches(xb, r, out);
+  if (joined_) add_image_touches(xb, r, first, out);
   for (size_t i = first; i < out.size(); ++i) {
     out[i].point = pose_.to_world(out[i].point);
     out[i].normal = pose_.dir_to_world(out[i].normal);
@@ -188,7 +190,8 @@ void TetWall::deposit(const WallContactRecord& c, double q) {
   const Vec3 wear_dir = -q * c.normal_body;  // into the wall: the contact normal points out of it
   if (recording_) {
     field_.volume_m3[slot] += q;
-    field_.weighted_point[slot] += q * c.point_body;
+    // A contact with the mesh's image across joined ends lies one period off the mesh.
+    field_.weighted_point[slot] += q * (joined_ ? into_period(c.point_body) : c.point_body);
     field_.weighted_inward[slot] += wear_dir;
   }
   book_on_face(slot, q, wear_dir);
@@ -295,7 +298,8 @@ void TetWall::carry(int from, double pool, std::vector<int>& queue) {
   // behind along u, live and not removed in this update, centroid test dropped (skewed tets).
   for (int pass = 0; pass < 2 && n == 0; ++pass)
     for (int k = 0; k < 4; ++k) {
-      const int nb = adj_[from][k];
+      const Across to = across(from, k);   // with joined ends, also across the seam
+      const int nb = to.tet;
       if (nb < 0 || !alive_[nb]) continue;
       const Vec3 a = triangle_area_vector(nodes_[e[kTetFace[k][0]]], nodes_[e[kTetFace[k][1]]],
                                           nodes_[e[kTetFace[k][2]]]);
@@ -303,7 +307,7 @@ void TetWall::carry(int from, double pool, std::vector<int>& queue) {
       if (directed) {
         wk = a.dot(u);
         if (!(wk > 0.0)) continue;
-        if (pass == 0 && !((centroid(nb) - c_from).dot(u) > 0.0)) continue;
+        if (pass == 0 && !((centroid(nb) + to.offset - c_from).dot(u) > 0.0)) continue;
         if (pass == 1 && doomed_[nb]) continue;
       } else {
         if (pass == 1 || doomed_[nb]) continue;
@@ -429,14 +433,20 @@ TetWallStats TetWall::stats() const {
 void TetWall::save_state(StateWriter& w) const {
   w.section("tet_wall", kStateVersion);
   w(static_cast<int>(params_.mode), static_cast<uint64_t>(nodes_.size()), static_cast<uint64_t>(tets_.size()));
+  w(static_cast<uint8_t>(joined_));
   state_fields(*this, w);
   strategy_->save_state(w);
 }
 
 void TetWall::load_state(StateReader& r) {
-  r.section("tet_wall", kStateVersion, kStateVersion);
+  const uint32_t version = r.section("tet_wall", kStateVersion, 5);
   const int mode = r.get<int>();
   const auto nn = r.get<uint64_t>(), nt = r.get<uint64_t>();
+  const bool joined = version >= 6 && r.get<uint8_t>() != 0;   // 5: written before ends could be joined
+  if (joined != joined_)
+    throw std::runtime_error(std::string("checkpoint does not match the scene: its tet wall has its periodic ends ") +
+                             (joined ? "joined" : "cut") + ", the scene's wall has them " +
+                             (joined_ ? "joined" : "cut") + " (walls[].periodic_ends)");
   if (mode != static_cast<int>(params_.mode) || nn != nodes_.size() || nt != tets_.size())
     throw std::runtime_error("checkpoint does not match the scene: tet wall with " + std::to_string(nn) +
                              " nodes and " + std::to_string(nt) + " tets (mode " + std::to_string(mode) +

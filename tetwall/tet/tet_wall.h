@@ -152,7 +152,11 @@ class TetWall : public Wall {
   std::string kind() const override { return "tet"; }
   void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const override;
   bool has_reach_test() const override { return true; }
-  bool may_reach(const Vec3& x, double reach) const override { return mesh_.may_reach(pose_.to_body(x), reach); }
+  bool may_reach(const Vec3& x, double reach) const override {
+    const Vec3 xb = pose_.to_body(x);
+    return mesh_.may_reach(xb, reach) ||
+           (joined_ && (mesh_.may_reach(xb + shift_, reach) || mesh_.may_reach(xb - shift_, reach)));
+  }
   double extent_about(const Vec3& centre) const override { return mesh_.extent_about(centre); }
   // Element removal adds only faces inside the old solid (no jump); collapse moves count as travel.
   SurfaceChange surface_change() const override { return {mesh_.vertex_travel_m(), 0}; }
@@ -246,6 +250,18 @@ class TetWall : public Wall {
   int mark_periodic_cut_faces(const Vec3& shift, double tolerance);
   bool periodic_cut_face(int t, int k) const { return (face_flags_[4 * t + k] & kPeriodicCut) != 0; }
   int periodic_cut_faces() const;   // how many are marked
+  // Joins those cut ends (tet_wall_periodic.cpp): the wall becomes the periodic solid it was cut
+  // from, for wear and contact. Each end face is paired with its translate; a paired face is exposed
+  // only while the tet across the seam is gone (so a worn pit that reaches the seam has a side
+  // there); debris carried through an end passes to the tet across the seam; contact queries also
+  // see the mesh's two images at +-shift, so a sphere at one end touches the material at the other
+  // end, one contact per patch across the seam as within the mesh. Holes and fragments are still
+  // counted on the mesh as cut (a channel along the period is a tunnel). Marks the faces as
+  // mark_periodic_cut_faces() does and returns the number paired (0: nothing to join). Removal
+  // mode only (collapse moves an end's nodes without their images), before the first update; a
+  // rotating wall must turn about an axis along the shift (the caller's check).
+  int join_periodic_ends(const Vec3& shift, double tolerance);
+  bool periodic_ends_joined() const { return joined_; }
   // Recomputes the exposed surface, components and Euler characteristic from scratch and compares
   // them with the incrementally kept ones; with `embedding`, also checks (CGAL, all pairs
   // pruned by boxes) that the exposed surface does not intersect itself. Returns "" when all
@@ -257,8 +273,9 @@ class TetWall : public Wall {
   friend class CollapseStrategy;
   static constexpr uint8_t kAnchor = 1, kNowear = 2, kPeriodicCut = 4;
   // 2: the mode's own state after the wall's; 3: cavities, hole numbers and closings;
-  // 4: extrapolated debris; 5: hole events say whether they go through the wall
-  static constexpr uint32_t kStateVersion = 5;
+  // 4: extrapolated debris; 5: hole events say whether they go through the wall; 6: whether the
+  // periodic ends were joined (a checkpoint must be resumed by a wall joined alike)
+  static constexpr uint32_t kStateVersion = 6;
 
   // The checkpointed state the modes share, listed once for writing and reading (the mode and the
   // mesh size are written before it, the strategy's own state after it).
@@ -302,6 +319,20 @@ class TetWall : public Wall {
   BoundaryIndex boundary_index() const;
   static int boundary_slot(const BoundaryIndex& index, int a, int b, int c);
   int face_towards(int t, int nb) const;  // local face of t shared with nb
+  // Boundary faces (slot a, slot b) whose nodes, moved by +shift, are those of b (within tolerance).
+  std::vector<std::pair<int, int>> periodic_face_pairs(const Vec3& shift, double tolerance) const;
+  // The tet across local face k of t: its mesh neighbour, or with joined ends the tet across the
+  // seam, whose coordinates plus `offset` lie next to t (-1: none).
+  struct Across {
+    int tet = -1, face = -1;   // the neighbour and its local face towards t
+    Vec3 offset = Vec3::Zero();
+  };
+  Across across(int t, int k) const;
+  // Contacts of the sphere (body frame) with the mesh's images at +-shift, reconciled with the
+  // direct contacts out[first..) so that the seam is no edge (tet_wall_periodic.cpp).
+  void add_image_touches(const Vec3& x, double r, size_t first, std::vector<WallTouch>& out) const;
+  bool seam_point_is_covered(const WallTouch& c, int copy, const Vec3& x) const;
+  Vec3 into_period(Vec3 p) const;   // a body point moved by a whole shift into the slab of the mesh
 
   TetWallParams params_;
   std::vector<Vec3> nodes_;
@@ -367,6 +398,14 @@ class TetWall : public Wall {
   std::vector<TetFragmentEvent> fragments_;
   std::vector<TetHoleEvent> hole_events_;
   std::vector<TetHoleEvent> hole_closings_;
+
+  // joined periodic ends (tet_wall_periodic.cpp; set once when the scene is built, not state)
+  bool joined_ = false;
+  Vec3 shift_ = Vec3::Zero(), axis_ = Vec3::Zero();   // body frame; axis_ = shift_ / |shift_|
+  double seam_lo_ = 0.0, seam_hi_ = 0.0, seam_tolerance_ = 0.0;  // the end planes' positions along axis_
+  std::vector<int> partner_;               // per face slot: the paired slot across the seam, or -1
+  std::vector<int8_t> seam_side_;          // per paired slot: -1 at the low end, +1 at the high end
+  std::vector<int> node_up_, node_down_;   // per node: the node at x + shift / x - shift, or -1
 
   // service-life extrapolation
   CompensatedSum extrapolated_;

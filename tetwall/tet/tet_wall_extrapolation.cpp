@@ -54,13 +54,14 @@ void TetWall::pass_through_removed(int from, double q, const Vec3& u) {
     int nbs[4];
     double w[4], sum = 0.0;
     int n = 0;
+    int faces[4];
     for (int k = 0; k < 4; ++k) {
-      const int nb = adj_[p.tet][k];
-      if (nb < 0) continue;
+      const Across to = across(p.tet, k);   // with joined ends, also across the seam
+      if (to.tet < 0) continue;
       const double wk =
           triangle_area_vector(nodes_[e[kTetFace[k][0]]], nodes_[e[kTetFace[k][1]]], nodes_[e[kTetFace[k][2]]]).dot(u);
-      if (!(wk > 0.0) || !((centroid(nb) - c).dot(u) > 0.0)) continue;
-      nbs[n] = nb, w[n] = wk, sum += wk, ++n;
+      if (!(wk > 0.0) || !((centroid(to.tet) + to.offset - c).dot(u) > 0.0)) continue;
+      nbs[n] = to.tet, faces[n] = to.face, w[n] = wk, sum += wk, ++n;
     }
     if (n == 0 || !(sum > 0.0)) {
       lost_.add(p.q);
@@ -71,7 +72,7 @@ void TetWall::pass_through_removed(int from, double q, const Vec3& u) {
       const double share = (i + 1 == n) ? p.q - given : p.q * (w[i] / sum);
       given += share;
       if (alive_[nbs[i]])
-        book_on_face(4 * nbs[i] + face_towards(nbs[i], p.tet), share, share * u);
+        book_on_face(4 * nbs[i] + faces[i], share, share * u);
       else
         queue.push_back({nbs[i], share});
     }

@@ -379,12 +379,6 @@ bool TetWall::reaches_opposite_sides(int removed_tet) {
 }
 
 int TetWall::mark_periodic_cut_faces(const Vec3& shift, double tolerance) {
-  if (!(tolerance > 0.0) || !shift.allFinite() || !(shift.norm() > tolerance))
-    throw std::invalid_argument("tet wall: a periodic shift longer than its tolerance (> 0) is needed");
-  // Each node's image across the boundary (as meshed), then the boundary faces whose three nodes'
-  // images are the nodes of another boundary face.
-  std::vector<int> image(nodes0_.size(), -1);
-  for (const auto& [a, b] : translate_pairs(nodes0_, shift, tolerance)) image[a] = b;
   int marked = 0;
   auto mark = [&](int slot) {
     if (!(face_flags_[slot] & kPeriodicCut)) {
@@ -392,15 +386,28 @@ int TetWall::mark_periodic_cut_faces(const Vec3& shift, double tolerance) {
       ++marked;
     }
   };
+  for (const auto& [a, b] : periodic_face_pairs(shift, tolerance)) {
+    mark(a);
+    mark(b);
+  }
+  return marked;
+}
+
+std::vector<std::pair<int, int>> TetWall::periodic_face_pairs(const Vec3& shift, double tolerance) const {
+  if (!(tolerance > 0.0) || !shift.allFinite() || !(shift.norm() > tolerance))
+    throw std::invalid_argument("tet wall: a periodic shift longer than its tolerance (> 0) is needed");
+  // Each node's image across the boundary (as meshed), then the boundary faces whose three nodes'
+  // images are the nodes of another boundary face.
+  std::vector<int> image(nodes0_.size(), -1);
+  for (const auto& [a, b] : translate_pairs(nodes0_, shift, tolerance)) image[a] = b;
+  std::vector<std::pair<int, int>> pairs;
   const BoundaryIndex boundary = boundary_index();
   for (const auto& [nodes, slot] : boundary) {
     if (image[nodes[0]] < 0 || image[nodes[1]] < 0 || image[nodes[2]] < 0) continue;
     const int other = boundary_slot(boundary, image[nodes[0]], image[nodes[1]], image[nodes[2]]);
-    if (other < 0) continue;
-    mark(slot);
-    mark(other);
+    if (other >= 0) pairs.emplace_back(slot, other);
   }
-  return marked;
+  return pairs;
 }
 
 int TetWall::periodic_cut_faces() const {
@@ -594,11 +601,11 @@ void TetWall::update_surface(const std::vector<int>& killed) {
     }
   for (int t : killed)
     for (int k = 0; k < 4; ++k) {
-      const int nb = adj_[t][k];
-      if (nb < 0 || !alive_[nb]) continue;
-      const int slot = 4 * nb + face_towards(nb, t);
+      const Across nb = across(t, k);   // with joined ends, also the tet across the seam
+      if (nb.tet < 0 || !alive_[nb.tet]) continue;
+      const int slot = 4 * nb.tet + nb.face;
       if (face_tri_[slot] >= 0) continue;
-      const int id = mesh_.add_triangle(tet_face(tets_[nb], slot % 4));
+      const int id = mesh_.add_triangle(tet_face(tets_[nb.tet], nb.face));
       if (id >= static_cast<int>(tri_face_.size())) tri_face_.resize(id + 1, -1);
       tri_face_[id] = slot;
       face_tri_[slot] = id;
@@ -615,7 +622,7 @@ std::string TetWall::verify(bool embedding) const {
   int exposed = 0;
   for (int t = 0; t < tet_count(); ++t)
     for (int k = 0; k < 4; ++k) {
-      const int nb = adj_[t][k];
+      const int nb = across(t, k).tet;
       const bool should = alive_[t] && (nb < 0 || !alive_[nb]);
       const int id = face_tri_[4 * t + k];
       if (!should) {

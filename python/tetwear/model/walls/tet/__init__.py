@@ -18,6 +18,7 @@ from tetwear.model.walls.tet.events import event_lines
 from tetwear.model.walls.tet.guard import TetGuard
 
 MODES = ("remove", "collapse")
+PERIODIC_ENDS = ("auto", "joined", "cut")
 # Nodes of a periodic mesh's two end faces coincide after the shift to rounding (gmsh's Periodic
 # Surface copies them); 0.1 um is far below any element and far above the rounding of metres.
 PERIODIC_FACE_TOLERANCE_M = 1e-7
@@ -45,6 +46,11 @@ PERIODIC_FACE_TOLERANCE_M = 1e-7
               "as cheap as removal mode but delays breakthrough (docs/collapse_mode.md)"),
         Field("cell_size_m", Number(ge=0), 0.0,
               "contact-surface grid cell size (0: chosen from the triangle sizes)"),
+        Field("periodic_ends", String(PERIODIC_ENDS), "auto",
+              "a mesh cut at the domain's periodic bounds (its end faces meshed alike): joined: the ends "
+              "wear and touch as the periodic solid (an end face is a surface only where the element "
+              "across the seam is gone, debris carries across, spheres at one end touch the other); "
+              "cut: the ends stay the mesh's own faces; auto: joined in remove mode, cut in collapse mode"),
     ],
     knobs=lambda wt: {name: key_knob(wt.field(name)) for name in ("element_size_m", "update_interval_steps", "mode")},
     guard=TetGuard,
@@ -72,14 +78,46 @@ def build(table, ctx):
         ctx.fail("geo", "a tetrahedral mesh the wall accepts", Raw(str(path)), str(e))
     # A wall cut at the domain's periodic bounds (a mill liner's axial slice, its end faces meshed
     # alike) has end faces that are no side of the real wall: a hole that reaches only them is a
-    # tunnel along the period, not a hole through the wall.
+    # tunnel along the period, not a hole through the wall. Joined, the ends also wear and touch as
+    # the periodic solid.
+    ends = table["periodic_ends"]
+    if ends == "auto":
+        ends = "joined" if table["mode"] == "remove" else "cut"
+    if ends == "joined" and table["mode"] != "remove":
+        ctx.fail("periodic_ends", 'periodic_ends = "cut" or "auto" in collapse mode', Raw('"joined"'),
+                 "collapse mode moves an end's nodes without their images across the seam")
+    cut_axes = []   # (name, world shift, body shift) of the periodic axes the mesh is cut at
     for axis, name in enumerate("xyz"):
         bounds = ctx.scene.domain["periodic"][name]
-        if bounds is not None:
-            shift = np.zeros(3)
-            shift[axis] = float(bounds[1] - bounds[0])
-            wall.mark_periodic_cut_faces(tuple(ctx.body_vector(shift)), PERIODIC_FACE_TOLERANCE_M)
+        if bounds is None:
+            continue
+        shift = np.zeros(3)
+        shift[axis] = float(bounds[1] - bounds[0])
+        body_shift = tuple(ctx.body_vector(shift))
+        if wall.mark_periodic_cut_faces(body_shift, PERIODIC_FACE_TOLERANCE_M) > 0:
+            cut_axes.append((name, shift, body_shift))
+    if table["periodic_ends"] == "joined" and len(cut_axes) != 1:
+        ctx.fail("periodic_ends", "a mesh cut at the periodic bounds of one axis, its end faces "
+                 "translates by the period (gmsh: Periodic Surface)", Raw('"joined"'),
+                 f"its ends pair along {len(cut_axes)} axes; mesh the ends alike or set periodic_ends = \"cut\"")
+    if ends == "joined" and len(cut_axes) == 1:
+        name, shift, body_shift = cut_axes[0]
+        _check_rotation_along(table, ctx, name, shift)
+        wall.join_periodic_ends(body_shift, PERIODIC_FACE_TOLERANCE_M)
     return wall
+
+
+def _check_rotation_along(table, ctx, name, shift):
+    """Joined ends query the mesh's images one period away in the body frame: the body frame must
+    keep the period, so a rotating wall turns about an axis along it."""
+    motion = table["motion"]
+    if motion["angular_speed_rad_s"] == 0.0 and motion["initial_angle_rad"] == 0.0:
+        return
+    axis = np.asarray(motion["axis"], dtype=float)
+    axis /= np.linalg.norm(axis)
+    if abs(abs(float(axis @ shift)) / np.linalg.norm(shift) - 1.0) > 1e-9:
+        ctx.fail("motion.axis", f"a rotation axis along the periodic axis {name} for joined periodic ends",
+                 Raw(str(tuple(motion["axis"]))), 'rotate about that axis or set periodic_ends = "cut"')
 
 
 def _ints(a, width):
