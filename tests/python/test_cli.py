@@ -188,3 +188,41 @@ def test_more_threads_than_the_machine_has_exit_2_before_writing(tmp_path, where
     assert len(r.stderr.splitlines()) == 1
     assert key in r.stderr and f"1..{limit}" in r.stderr and "100000" in r.stderr, r.stderr
     assert not out.exists() or not any(out.iterdir())
+
+
+def _stderr_through_a_terminal(cmd, cwd):
+    """Runs cmd with its stderr on a pseudo-terminal (where the progress bar draws) and returns
+    (exit status, what it wrote there)."""
+    import pty
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([str(c) for c in cmd], cwd=cwd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=slave)
+    os.close(slave)
+    seen = b""
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:   # the child closed the terminal
+            break
+        if not data:
+            break
+        seen += data
+    os.close(master)
+    return proc.wait(timeout=300), seen.decode(errors="replace")
+
+
+def test_an_accelerated_wear_run_shows_the_service_it_has_worn(tmp_path):
+    # a x t in hours beside the simulated time: the sliding sphere (a = 1 in the file) at a = 36,
+    # so the 0.5 s of the run wear 18 s (0.005 h at its end); at a = 1 the bar shows time only.
+    # The pseudo-terminal reports no size while pytest sets $COLUMNS: the bar must draw even so.
+    pytest.importorskip("tetwear._core")
+    src = REPO / "meshes" / "sweeps" / "sliding_sphere.toml"
+    text = src.read_text().replace('geo = "strip.geo"', f'geo = "{src.parent / "strip.geo"}"')
+    assert "acceleration = 1.0" in text
+    fast = tmp_path / "fast.toml"
+    fast.write_text(text.replace("acceleration = 1.0", "acceleration = 36.0"))
+    rc, bar = _stderr_through_a_terminal([TETWEAR, "run", fast, "--out", tmp_path / "fast", "--until", "0.5"], tmp_path)
+    assert rc == 0, bar
+    assert "t = 0.5/0.5 s" in bar and "service 0.005 h" in bar, bar[-400:]
+    rc, bar = _stderr_through_a_terminal([TETWEAR, "run", src, "--out", tmp_path / "plain", "--until", "0.1"], tmp_path)
+    assert rc == 0 and "t = 0.1/0.1 s" in bar and "service" not in bar, bar[-400:]

@@ -125,7 +125,11 @@ class Run:
     def _run_direct(self, model, writer, monitor, end_step, out_every, ckpt_every, ckpt_path):
         scene = self.scene
         step = int(model.sim.step_count)
-        progress = Progress(float(model.sim.time), self.end_time, step, self.quiet, scene.name)
+        # An accelerated wear run also shows the service it has worn (a x t at the scene's K).
+        law = scene.wear_law() if any(w.wearable for w in model.walls) else None
+        accelerated = law is not None and float(law.acceleration) != 1.0
+        progress = Progress(float(model.sim.time), self.end_time, step, self.quiet, scene.name,
+                            service_per_s=float(law.acceleration) if accelerated else None)
         wall0 = time.perf_counter()
         chunk = 1
         try:
