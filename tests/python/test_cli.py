@@ -226,3 +226,11 @@ def test_an_accelerated_wear_run_shows_the_service_it_has_worn(tmp_path):
     assert "t = 0.5/0.5 s" in bar and "service 0.005 h" in bar, bar[-400:]
     rc, bar = _stderr_through_a_terminal([TETWEAR, "run", src, "--out", tmp_path / "plain", "--until", "0.1"], tmp_path)
     assert rc == 0 and "t = 0.1/0.1 s" in bar and "service" not in bar, bar[-400:]
+
+
+def test_check_build_says_what_became_of_a_periodic_liner_s_ends(tmp_path):
+    # The pilot mill's liner is one period of the mill's axis: built, its ends are joined.
+    pytest.importorskip("tetwear._core")
+    r = _tetwear("check", "--build", REPO / "meshes" / "mill" / "mill.toml", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "walls[0]: 23,570 tetrahedra, remove mode, ends joined across the period (2,518 end faces paired)" in r.stdout

@@ -24,6 +24,7 @@ def run(args) -> int:
         print("tetwear check: error: SCENE.toml is required (or --reference)")
         return 2
     from tetwear.model.scene import Scene
+    from tetwear.model.walls.base import wall_type_of
     scene = Scene.from_toml(args.scene)
     print(scene.summary())
     for text in scene.output_warnings():
@@ -31,6 +32,10 @@ def run(args) -> int:
     if args.build:
         model = scene.build()
         print(f"  built: {len(model.sim.particles.radius)} particles placed, {len(model.walls)} walls")
+        for i, wall in enumerate(model.walls):
+            wt = wall_type_of(wall)
+            if wt is not None and wt.describe is not None:
+                print(f"  walls[{i}]: {wt.describe(wall)}")
         for text in model.stability_warnings:   # the same warnings as `tetwear run` prints
             print(f"  warning: {text}")
     print("ok")

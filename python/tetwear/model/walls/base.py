@@ -241,6 +241,8 @@ class WallType:
     # fraction, cap), apply(wall, jump, time, step) and element_size(wall): the wall's part in
     # service-life jumps (tetwear.run.service_life); None for walls that do not wear.
     extrapolation: Any = None
+    # describe(bound wall) -> one line on what was built (`tetwear check --build` prints it).
+    describe: Callable | None = None
 
     def table(self) -> Table:
         type_field = Field("type", String((self.name,)), self.name, "wall type")
@@ -262,16 +264,18 @@ def wall_type_of(wall) -> WallType | None:
 
 def wall_type(name: str, fields: Sequence[Field], doc: str = "", checks: Sequence = (),
               knobs: Callable[[WallType], Mapping[str, Knob]] | None = None, guard: Callable | None = None,
-              columns: Sequence | None = None, events: Callable | None = None, extrapolation: Any = None):
+              columns: Sequence | None = None, events: Callable | None = None, extrapolation: Any = None,
+              describe: Callable | None = None):
     """Decorator that registers builder(table, ctx) as wall type `name` with its fields; knobs(wall
     type) returns its speed knobs by name (it may use the type's fields, e.g. key_knob); guard is
     its run-time stability check (see WallType.guard); columns its stats.csv columns; events its run-log lines;
-    extrapolation its part in service-life jumps (WallType.extrapolation)."""
+    extrapolation its part in service-life jumps (WallType.extrapolation); describe its line in
+    `tetwear check --build`."""
     def register(build: Builder) -> Builder:
         if name in WALL_BUILDERS:
             raise RuntimeError(f"wall type {name!r} registered twice")
         wt = WallType(name, list(fields), build, doc, list(checks), guard=guard, columns=columns, events=events,
-                      extrapolation=extrapolation)
+                      extrapolation=extrapolation, describe=describe)
         if knobs is not None:
             wt.knobs = dict(knobs(wt))
         WALL_BUILDERS[name] = wt
