@@ -687,6 +687,42 @@ TEST(TetWall, CarryCrossesJoinedEnds) {
   }
 }
 
+TEST(TetWall, ExtrapolatedDebrisOfAGoneFacePassesTheSeam) {
+  // A service-life jump books debris on a face whose element went (the top cube at the low end):
+  // it passes through the removed tets along its inward direction, -y here, and with joined ends
+  // on across the seam onto the high end's cube; with cut ends it finds no material (lost).
+  for (bool joined : {true, false}) {
+    BoxMesh m = box_mesh(4, 3, 3);
+    TetWall w(m.nodes, m.tets, m.faces_on(2, 0));
+    if (joined) w.join_periodic_ends(Vec3(0, 3, 0), 1e-9);
+    int slot = -1;
+    for (int t : cube_tets(m, 1, 0, 2))
+      for (int k = 0; k < 4 && slot < 0; ++k)
+        if (w.triangle_of(t, k) >= 0 && normal_of(w, w.triangle_of(t, k)).z() > 0.99) slot = 4 * t + k;
+    ASSERT_GE(slot, 0);
+    remove_exactly(w, cube_tets(m, 1, 0, 2), 1.0);
+    const double lost0 = w.stats().lost_debris_m3, held0 = w.stats().held_debris_m3;
+    std::vector<double> q(4 * m.tets.size(), 0.0);
+    std::vector<Vec3> inward(q.size(), Vec3::Zero());
+    q[slot] = 0.05;   // a third of a tet: nothing is removed
+    inward[slot] = Vec3(0, -1, 0);
+    w.extrapolate(q, inward, 2.0);
+    const TetWallStats s = w.stats();
+    double across = 0.0;
+    for (int t : cube_tets(m, 1, 2, 2)) across += w.debris(t);
+    if (joined) {
+      EXPECT_EQ(s.lost_debris_m3, lost0);
+      EXPECT_NEAR(s.held_debris_m3 - held0, 0.05, 1e-15);
+      EXPECT_NEAR(across, 0.05, 1e-15) << "booked on the high end's cube, across the seam";
+    } else {
+      EXPECT_NEAR(s.lost_debris_m3 - lost0, 0.05, 1e-15);
+      EXPECT_EQ(across, 0.0);
+    }
+    expect_balanced(w);
+    EXPECT_EQ(w.verify(), "");
+  }
+}
+
 TEST(TetWall, JoinedEndsCheckpointBitExactAndMatched) {
   JoinedBlock a;
   std::mt19937_64 g(3);
