@@ -580,11 +580,14 @@ TEST(TetWall, ChannelAlongThePeriodIsATunnel) {
 }
 
 // A 4 x 3 x 3 block of unit cubes, one period (y in [0, 3]) of a slab periodic in y, anchored
-// at z = 0, its end faces joined.
+// at z = 0, its end faces joined (or left cut).
 struct JoinedBlock {
+  explicit JoinedBlock(bool joined = true) {
+    if (joined) paired = w.join_periodic_ends(Vec3(0, 3, 0), 1e-9);
+  }
   BoxMesh m = box_mesh(4, 3, 3);
   TetWall w{m.nodes, m.tets, m.faces_on(2, 0)};
-  int paired = w.join_periodic_ends(Vec3(0, 3, 0), 1e-9);
+  int paired = 0;
 };
 
 std::vector<WallTouch> touches_of(const TetWall& w, const Vec3& x, double r) {
@@ -631,9 +634,9 @@ TEST(TetWall, APitAtOneEndHasItsSideAcrossTheSeam) {
   // seam: that cube's end face is now exposed, and a sphere in the pit near y = 0 touches it (as
   // an image one period down). Cut ends leave the pit open to y < 0.
   for (bool joined : {true, false}) {
-    BoxMesh m = box_mesh(4, 3, 3);
-    TetWall w(m.nodes, m.tets, m.faces_on(2, 0));
-    if (joined) w.join_periodic_ends(Vec3(0, 3, 0), 1e-9);
+    JoinedBlock b(joined);
+    const BoxMesh& m = b.m;
+    TetWall& w = b.w;
     remove_exactly(w, cube_tets(m, 1, 0, 2), 1.0);
     EXPECT_EQ(w.verify(), "");
     int exposed_ends = 0;
@@ -656,18 +659,24 @@ TEST(TetWall, APitAtOneEndHasItsSideAcrossTheSeam) {
   }
 }
 
+// The face slot of cube (i, j, k)'s exposed face facing +z (-1: none).
+int top_face_slot(const TetWall& w, const BoxMesh& m, int i, int j, int k) {
+  for (int t : cube_tets(m, i, j, k))
+    for (int f = 0; f < 4; ++f)
+      if (w.triangle_of(t, f) >= 0 && normal_of(w, w.triangle_of(t, f)).z() > 0.99) return 4 * t + f;
+  return -1;
+}
+
 TEST(TetWall, CarryCrossesJoinedEnds) {
   // Debris driven along -y at the low end: with joined ends its excess wears into the high end's
   // cubes across the seam; with cut ends it finds no material behind (lost).
   for (bool joined : {true, false}) {
-    BoxMesh m = box_mesh(4, 3, 3);
-    TetWall w(m.nodes, m.tets, m.faces_on(2, 0));
-    if (joined) w.join_periodic_ends(Vec3(0, 3, 0), 1e-9);
-    int tri = -1;
-    for (int t : cube_tets(m, 1, 0, 2))
-      for (int k = 0; k < 4 && tri < 0; ++k)
-        if (w.triangle_of(t, k) >= 0 && normal_of(w, w.triangle_of(t, k)).z() > 0.99) tri = w.triangle_of(t, k);
-    ASSERT_GE(tri, 0);
+    JoinedBlock b(joined);
+    const BoxMesh& m = b.m;
+    TetWall& w = b.w;
+    const int slot = top_face_slot(w, m, 1, 0, 2);
+    ASSERT_GE(slot, 0);
+    const int tri = w.triangle_of(slot / 4, slot % 4);
     // Wear direction -y; 0.8 of debris: the column of three tets along -y in that cube (0.5),
     // then on across the seam (the period is 3 cubes: far more would wear round it back here).
     w.deposit(record(tri, Vec3::UnitY()), 0.8);
@@ -692,13 +701,10 @@ TEST(TetWall, ExtrapolatedDebrisOfAGoneFacePassesTheSeam) {
   // it passes through the removed tets along its inward direction, -y here, and with joined ends
   // on across the seam onto the high end's cube; with cut ends it finds no material (lost).
   for (bool joined : {true, false}) {
-    BoxMesh m = box_mesh(4, 3, 3);
-    TetWall w(m.nodes, m.tets, m.faces_on(2, 0));
-    if (joined) w.join_periodic_ends(Vec3(0, 3, 0), 1e-9);
-    int slot = -1;
-    for (int t : cube_tets(m, 1, 0, 2))
-      for (int k = 0; k < 4 && slot < 0; ++k)
-        if (w.triangle_of(t, k) >= 0 && normal_of(w, w.triangle_of(t, k)).z() > 0.99) slot = 4 * t + k;
+    JoinedBlock b(joined);
+    const BoxMesh& m = b.m;
+    TetWall& w = b.w;
+    const int slot = top_face_slot(w, m, 1, 0, 2);
     ASSERT_GE(slot, 0);
     remove_exactly(w, cube_tets(m, 1, 0, 2), 1.0);
     const double lost0 = w.stats().lost_debris_m3, held0 = w.stats().held_debris_m3;
