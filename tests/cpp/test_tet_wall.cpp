@@ -588,6 +588,13 @@ struct JoinedBlock {
   BoxMesh m = box_mesh(4, 3, 3);
   TetWall w{m.nodes, m.tets, m.faces_on(2, 0)};
   int paired = 0;
+  // The face slot of cube (i, j, k)'s exposed face facing +z (-1: none).
+  int top_face_slot(int i, int j, int k) const {
+    for (int t : cube_tets(m, i, j, k))
+      for (int f = 0; f < 4; ++f)
+        if (w.triangle_of(t, f) >= 0 && normal_of(w, w.triangle_of(t, f)).z() > 0.99) return 4 * t + f;
+    return -1;
+  }
 };
 
 std::vector<WallTouch> touches_of(const TetWall& w, const Vec3& x, double r) {
@@ -659,24 +666,15 @@ TEST(TetWall, APitAtOneEndHasItsSideAcrossTheSeam) {
   }
 }
 
-// The face slot of cube (i, j, k)'s exposed face facing +z (-1: none).
-int top_face_slot(const TetWall& w, const BoxMesh& m, int i, int j, int k) {
-  for (int t : cube_tets(m, i, j, k))
-    for (int f = 0; f < 4; ++f)
-      if (w.triangle_of(t, f) >= 0 && normal_of(w, w.triangle_of(t, f)).z() > 0.99) return 4 * t + f;
-  return -1;
-}
-
 TEST(TetWall, CarryCrossesJoinedEnds) {
   // Debris driven along -y at the low end: with joined ends its excess wears into the high end's
   // cubes across the seam; with cut ends it finds no material behind (lost).
   for (bool joined : {true, false}) {
     JoinedBlock b(joined);
-    const BoxMesh& m = b.m;
     TetWall& w = b.w;
-    const int slot = top_face_slot(w, m, 1, 0, 2);
-    ASSERT_GE(slot, 0);
-    const int tri = w.triangle_of(slot / 4, slot % 4);
+    const int top = b.top_face_slot(1, 0, 2);
+    ASSERT_GE(top, 0);
+    const int tri = w.triangle_of(top / 4, top % 4);
     // Wear direction -y; 0.8 of debris: the column of three tets along -y in that cube (0.5),
     // then on across the seam (the period is 3 cubes: far more would wear round it back here).
     w.deposit(record(tri, Vec3::UnitY()), 0.8);
@@ -684,7 +682,7 @@ TEST(TetWall, CarryCrossesJoinedEnds) {
     expect_balanced(w);
     EXPECT_EQ(w.verify(), "");
     int across = 0;
-    for (int t : cube_tets(m, 1, 2, 2)) across += !w.alive(t);
+    for (int t : cube_tets(b.m, 1, 2, 2)) across += !w.alive(t);
     const TetWallStats s = w.stats();
     if (joined) {
       EXPECT_EQ(s.lost_debris_m3, 0.0);
@@ -704,7 +702,7 @@ TEST(TetWall, ExtrapolatedDebrisOfAGoneFacePassesTheSeam) {
     JoinedBlock b(joined);
     const BoxMesh& m = b.m;
     TetWall& w = b.w;
-    const int slot = top_face_slot(w, m, 1, 0, 2);
+    const int slot = b.top_face_slot(1, 0, 2);   // before its element goes
     ASSERT_GE(slot, 0);
     remove_exactly(w, cube_tets(m, 1, 0, 2), 1.0);
     const double lost0 = w.stats().lost_debris_m3, held0 = w.stats().held_debris_m3;

@@ -321,6 +321,7 @@ class TetWall : public Wall {
   int face_towards(int t, int nb) const;  // local face of t shared with nb
   // Boundary faces (slot a, slot b) whose nodes, moved by +shift, are those of b (within tolerance).
   std::vector<std::pair<int, int>> periodic_face_pairs(const Vec3& shift, double tolerance) const;
+  int mark_cut_pairs(const std::vector<std::pair<int, int>>& pairs);   // newly marked slots
   // The tet across local face k of t: its mesh neighbour, or with joined ends the tet across the
   // seam, whose coordinates plus `offset` lie next to t (-1: none).
   struct Across {

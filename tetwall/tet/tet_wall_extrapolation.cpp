@@ -51,10 +51,9 @@ void TetWall::pass_through_removed(int from, double q, const Vec3& u) {
     }
     const Tet& e = tets_[p.tet];
     const Vec3 c = centroid(p.tet);
-    int nbs[4];
+    int nbs[4], faces[4];
     double w[4], sum = 0.0;
     int n = 0;
-    int faces[4];
     for (int k = 0; k < 4; ++k) {
       const Across to = across(p.tet, k);   // with joined ends, also across the seam
       if (to.tet < 0) continue;

@@ -37,7 +37,7 @@ int TetWall::join_periodic_ends(const Vec3& shift, double tolerance) {
   if (updates_ > 0 || removed_elements_ > 0)
     throw std::logic_error("tet wall: periodic ends must be joined before the first update");
   const auto pairs = periodic_face_pairs(shift, tolerance);
-  mark_periodic_cut_faces(shift, tolerance);
+  mark_cut_pairs(pairs);
   if (pairs.empty()) return 0;
   const size_t slots = 4 * tets_.size();
   partner_.assign(slots, -1);

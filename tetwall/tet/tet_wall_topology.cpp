@@ -379,17 +379,17 @@ bool TetWall::reaches_opposite_sides(int removed_tet) {
 }
 
 int TetWall::mark_periodic_cut_faces(const Vec3& shift, double tolerance) {
+  return mark_cut_pairs(periodic_face_pairs(shift, tolerance));
+}
+
+int TetWall::mark_cut_pairs(const std::vector<std::pair<int, int>>& pairs) {
   int marked = 0;
-  auto mark = [&](int slot) {
-    if (!(face_flags_[slot] & kPeriodicCut)) {
-      face_flags_[slot] |= kPeriodicCut;
-      ++marked;
-    }
-  };
-  for (const auto& [a, b] : periodic_face_pairs(shift, tolerance)) {
-    mark(a);
-    mark(b);
-  }
+  for (const auto& [a, b] : pairs)
+    for (int slot : {a, b})
+      if (!(face_flags_[slot] & kPeriodicCut)) {
+        face_flags_[slot] |= kPeriodicCut;
+        ++marked;
+      }
   return marked;
 }
 

@@ -24,6 +24,16 @@ PERIODIC_ENDS = ("auto", "joined", "cut")
 PERIODIC_FACE_TOLERANCE_M = 1e-7
 
 
+def describe(wall) -> str:
+    """What was built: elements, mode, and what became of a periodic mesh's end faces."""
+    line = f"{wall.element_count:,} tetrahedra, {wall.mode} mode"
+    if wall.periodic_ends_joined:
+        line += f", ends joined across the period ({wall.periodic_cut_faces:,} end faces paired)"
+    elif wall.periodic_cut_faces:
+        line += f", ends cut ({wall.periodic_cut_faces:,} end faces, no side of the wall)"
+    return line
+
+
 @wall_type(
     "tet",
     doc="Tetrahedral volume wall: elements removed (mode = \"remove\") or collapsed (\"collapse\") as "
@@ -57,7 +67,7 @@ PERIODIC_FACE_TOLERANCE_M = 1e-7
     columns=COLUMNS,
     extrapolation=extrapolation,
     events=event_lines,
-    describe=lambda w: describe(w),
+    describe=describe,
 )
 def build(table, ctx):
     from tetwear.model import meshing
@@ -119,16 +129,6 @@ def _check_rotation_along(table, ctx, name, shift):
     if abs(abs(float(axis @ shift)) / np.linalg.norm(shift) - 1.0) > 1e-9:
         ctx.fail("motion.axis", f"a rotation axis along the periodic axis {name} for joined periodic ends",
                  Raw(str(tuple(motion["axis"]))), 'rotate about that axis or set periodic_ends = "cut"')
-
-
-def describe(wall) -> str:
-    """What was built: elements, mode, and what became of a periodic mesh's end faces."""
-    line = f"{wall.element_count:,} tetrahedra, {wall.mode} mode"
-    if wall.periodic_ends_joined:
-        line += f", ends joined across the period ({wall.periodic_cut_faces:,} end faces paired)"
-    elif wall.periodic_cut_faces:
-        line += f", ends cut ({wall.periodic_cut_faces:,} end faces, no side of the wall)"
-    return line
 
 
 def _ints(a, width):
