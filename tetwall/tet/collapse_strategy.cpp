@@ -78,6 +78,14 @@ constexpr double kScaleCap = 4.0;  // never move more than 4x the first-order di
 // f = 0.25 such batches moved nodes 1.4-2.7 mm, and a flank face swung up into the sphere and threw
 // it off (docs/collapse_mode.md, "Node travel per update").
 constexpr double kMaxTravelPerUpdate = 0.25;
+// Debris below this fraction of its face's element volume does not make a move (at f = 0 too): a
+// tet's volume is known to about 1e-16 of itself, so a move of 1e-24 m^3 on a 1e-9 m^3 element
+// (the rounding residue a matched move leaves) realises nothing, keeps its debris pending, and was
+// made again at every update and in up to 64 sub-iterations of each, every one with a full
+// validity check: on the a = 200 thin plate 4.4 moves per step, most of them of such residue
+// (docs/collapse_mode.md, "Resolvable debris"). The surface lags the debris by at most this
+// fraction of an element per face.
+constexpr double kResolvableFraction = 1e-9;
 
 double cubic(const double c[4], double s) { return c[0] + s * (c[1] + s * (c[2] + s * c[3])); }
 
@@ -136,15 +144,14 @@ bool CollapseStrategy::movable_face(int slot) const {
   return !(w_.pinned_[f[0]] && w_.pinned_[f[1]] && w_.pinned_[f[2]]);
 }
 
-// With fraction 0 every update runs, as before deferred moves existed: an update with nothing
-// pending still drops the emptied faces from the pending list, and the list's order is the order
-// in which the next move adds up the faces' displacements, so skipping it would change the bits.
-bool CollapseStrategy::idle() const {
-  return w_.params_.collapse_move_fraction > 0.0 && !ripe_ && w_.overfull_.empty();
+bool CollapseStrategy::idle() const { return !ripe_ && w_.overfull_.empty(); }
+
+bool CollapseStrategy::resolvable(int slot) const {
+  return pending_[slot] > 0.0 && pending_[slot] >= kResolvableFraction * w_.vol0_[slot / 4];
 }
 
 bool CollapseStrategy::ripe(int slot) const {
-  return pending_[slot] > 0.0 && pending_[slot] >= w_.params_.collapse_move_fraction * w_.vol0_[slot / 4];
+  return resolvable(slot) && pending_[slot] >= w_.params_.collapse_move_fraction * w_.vol0_[slot / 4];
 }
 
 void CollapseStrategy::add_pending(int slot, double q) {
@@ -627,7 +634,9 @@ void CollapseStrategy::update(double time) {
   for (int iter = 0; iter < kMaxSubIterations; ++iter) {
     pay_debt();
     tidy_pending();
-    if (pending_faces_.empty()) break;
+    // What is left below the resolvable debris everywhere (a matched move's rounding residue, a
+    // trickle of slow wear) waits, held, for more.
+    if (std::none_of(pending_faces_.begin(), pending_faces_.end(), [&](int slot) { return resolvable(slot); })) break;
 
     // 1. Displacement field. Faces none of whose nodes may move wear by removal instead.
     std::vector<int> moved;

@@ -34,7 +34,9 @@ class CollapseStrategy final : public WearStrategy {
  private:
   bool movable_face(int slot) const;   // some node of the face may move
   void add_pending(int slot, double q);
-  // The face's pending debris has reached its move threshold (and is positive).
+  // The face's pending debris is large enough for a move to realise (kResolvableFraction).
+  bool resolvable(int slot) const;
+  // The face's pending debris is resolvable and has reached its move threshold.
   bool ripe(int slot) const;
   void pay_debt();
   void tidy_pending();
