@@ -115,7 +115,7 @@ void bind_tetwall(nb::module_& m) {
            },
            "nodes"_a, "tets"_a, "anchor_faces"_a = nb::none(), "nowear_faces"_a = nb::none(), "mode"_a = "remove",
            "update_interval_steps"_a = 1, "collapse_min_volume_fraction"_a = 0.05,
-           "collapse_move_fraction"_a = 0.0, "cell_size_m"_a = 0.0,
+           "collapse_move_fraction"_a = 1e-3, "cell_size_m"_a = 0.0,
            "patch_angle_rad"_a = -1.0,
            "nodes (N,3) m, tets (M,4); anchor/nowear faces (F,3) node triples on the boundary; mode "
            "\"remove\" or \"collapse\"; cell_size_m / patch_angle_rad: contact-surface options (0 / <0: defaults)")

@@ -292,15 +292,20 @@ def test_fresh_faces_do_not_kick(cubes, radius):
 
 # --- thin plate under a focused stream -----------------------------------------------------------
 
-@pytest.mark.parametrize("mode", ["remove", "collapse"])
-def test_thin_plate_first_hole_where_and_when_the_stream_says(mode):
+@pytest.mark.parametrize("mode,seed", [("remove", 3), ("collapse", 3), ("collapse", 5)])
+def test_thin_plate_first_hole_where_and_when_the_stream_says(mode, seed):
     """A rim-held plate 2 elements thick (T = 4 mm, h = 2 mm) under a focused oblique stream. From
     the engine's contact records the debris is binned on the top face (bins of h x h): the local
     wear depth D(x, t) = debris / bin area. The first through-hole must open where the stream's
     debris lands (within its RMS spread plus one element of the debris-weighted centre) and at a
-    time when the deepest bin's D lies within T -/+ h: whole elements are removed, so the depth at
-    which a chain of elements through the plate is gone is resolved to one element size (collapse
-    mode moves the surface by the debris, so it resolves the depth at least as well). The run then
+    time when the deepest D lies within T -/+ h, D as each mode resolves it:
+    - removal: per bin. Whole elements are removed, so the depth at which a chain of elements
+      through the plate is gone is resolved to one element size.
+    - collapse: D averaged over a node's star (the 2 x 2 bins around a mesh node). A node moves by
+      the debris of its faces over its share of their area, so the surface sinks by the star's mean
+      depth, not by the deepest bin's. (Per bin, collapse mode opened 1-7 ms after the deepest bin
+      passed T + h in 4 of 5 seeds, while the star mean had not reached T + h in any.)
+    Collapse mode is judged over two seeds of the stream. The run then
     goes on for 20 ms: the hole stays open and grows (the removed volume rises), the balance stays
     exact, and hole numbers run 1, 2, ... in opening order. (The stream lands 5 mm from the rim:
     some 35 ms after opening, in both modes, the hole has grown into the rim and is a notch, no
@@ -315,7 +320,7 @@ def test_thin_plate_first_hole_where_and_when_the_stream_says(mode):
     sim = simulation(tc=5e-4, restitution=0.3, friction=0.3)
     sim.add_wall(w)
     sim.add_inserter(c.BoxInserter((-0.002, -0.002, T + 0.01), (0.002, 0.002, T + 0.02), 0.0015, 0.0015,
-                                   2500.0, rate_per_s=2000.0, seed=3, initial_velocity=(1.5, 0.0, -1.5)))
+                                   2500.0, rate_per_s=2000.0, seed=seed, initial_velocity=(1.5, 0.0, -1.5)))
     sim.add_deletion((0.0, 0.0, -1.0), 0.01)
     for ax, sgn in itertools.product((0, 1), (1.0, -1.0)):
         normal = [0.0, 0.0, 0.0]
@@ -341,9 +346,10 @@ def test_thin_plate_first_hole_where_and_when_the_stream_says(mode):
         pos_sum += q @ p
         pos2_sum += float(q @ np.sum(p ** 2, axis=1))
         q_sum += float(q.sum())
-        if t_lo is None and depth.max() >= T - h:
+        resolved = depth if mode == "remove" else 0.25 * (depth[:-1, :-1] + depth[1:, :-1] + depth[:-1, 1:] + depth[1:, 1:])
+        if t_lo is None and resolved.max() >= T - h:
             t_lo = sim.time
-        if t_hi is None and depth.max() >= T + h:
+        if t_hi is None and resolved.max() >= T + h:
             t_hi = sim.time
     holes = through()
     assert holes, "no through-hole within 0.3 s"

@@ -440,6 +440,19 @@ bool CollapseStrategy::edge_wraps_in_move(int id, Pos pos) const {
   return false;
 }
 
+bool CollapseStrategy::any_edge_wraps(const std::vector<int>& moved, double s) {
+  auto pos = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? Vec3(w_.nodes_[v] + s * disp_[v]) : w_.nodes_[v]; };
+  const TriangleMesh& mesh = w_.mesh_;
+  std::vector<int>& tris = scratch_tris_;
+  tris.clear();
+  for (int v : moved)
+    for (int id : mesh.triangles_at(v)) tris.push_back(id);
+  sort_unique(tris, id_mark(mesh.triangle_slots()));
+  for (int id : tris)
+    if (edge_wraps_in_move(id, pos)) return true;
+  return false;
+}
+
 // The filtered pass: the same answer as testing every pair, with fewer pairs looked at. A triangle
 // whose clearance (collapse_strategy.h) outlasts the surface's travel can meet no triangle; the
 // others are tested against the moved triangles by a sweep and against the unmoved ones through
@@ -523,7 +536,7 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
   for (int i = 0; i < n_moved; ++i)
     if (!safe[i] && edge_wraps_in_move(tris[i], pos)) {
       for (int v : used) local_of_[v] = -1;
-      return 1;
+      return 4;
     }
   // Moved triangles by id (-1: not moved), for the pairs below.
   if (moved_index_.size() < static_cast<size_t>(mesh.triangle_slots())) moved_index_.resize(mesh.triangle_slots(), -1);
@@ -757,7 +770,15 @@ void CollapseStrategy::update(double time) {
     std::vector<int> involved;
     int bad = 0;
     if (s > 0.0) bad = cubic(total, s) < Q ? check_move(moved, affected, s, involved) : 3;
-    for (int h = 0; bad == 1 && h < kMaxHalvings; ++h) {
+    // A wrap that the smallest halving would still make is a fold already closed to rounding (a
+    // sliver ridge): halving cannot help, and on the a = 200 thin plate 80% of the halvings ran all
+    // kMaxHalvings checks in vain. One wrap test of that smallest move decides (it costs no grid
+    // query); such faces wear by removal this update.
+    if (bad == 4) {
+      ++rejected_;
+      bad = any_edge_wraps(moved, std::ldexp(s, -kMaxHalvings)) ? 5 : 1;
+    }
+    for (int h = 0; (bad == 1 || bad == 4) && h < kMaxHalvings; ++h) {
       ++rejected_;
       s *= 0.5;
       clamped = false;

@@ -41,16 +41,19 @@ class CollapseStrategy final : public WearStrategy {
   void pay_debt();
   void tidy_pending();
   void pending_to_accumulators();
-  // 0: valid; 1: a changed tet would not be positive, or the tets around a boundary edge would
-  // wrap past a full turn (edge_turns.h); 2: the moved surface would intersect the
-  // surface (involved gets the moved nodes of the intersecting triangles). (update() uses 3 for a
-  // move that would not lose volume.)
+  // 0: valid; 1: a changed tet would not be positive; 2: the moved surface would intersect the
+  // surface (involved gets the moved nodes of the intersecting triangles); 4: the tets around a
+  // boundary edge would wrap past a full turn (edge_turns.h). (update() uses 3 for a move that
+  // would not lose volume, 5 for a wrap that the smallest halving would still make.)
   int check_move(const std::vector<int>& moved, const std::vector<int>& affected, double s,
                  std::vector<int>& involved);
   // Would moving the nodes to pos(v) wrap the live tets around an edge of exposed triangle id
   // past a full turn, or fold one through zero (edge_turns.h)?
   template <class Pos>
   bool edge_wraps_in_move(int id, Pos pos) const;
+  // Would the move at scale s wrap an edge of any exposed triangle at the moved nodes? (No
+  // clearance is read or kept: a probe, not a check of a move to be made.)
+  bool any_edge_wraps(const std::vector<int>& moved, double s);
   // The same answer from every pair that can intersect (check_move's filtered pass finds whether
   // one does; this one, run only then, lists the pairs in the order that decides `involved`).
   int check_move_all_pairs(const std::vector<int>& moved, const std::vector<int>& affected, double s,

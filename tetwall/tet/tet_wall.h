@@ -72,9 +72,12 @@ struct TetWallParams {
   double collapse_min_volume_fraction = 0.05;
   // Collapse mode: pending debris turns into node motion once some face's pending debris reaches
   // this fraction of its element's original volume (0: at every update). Larger: fewer moves (each
-  // costs cubics and validity checks around its nodes), so far cheaper at low wear rates, but on the
-  // thin plate 0.25 delayed the breakthrough (docs/collapse_mode.md), hence the default 0.
-  double collapse_move_fraction = 0.0;
+  // costs cubics and validity checks around its nodes), so far cheaper at low wear rates. The
+  // default 1e-3 lets the surface lag the debris by at most a thousandth of an element per face (5
+  // um on 5 mm elements, below a contact's overlap) and makes slow wear cost what removal does
+  // (`bench wear`: 1.0-1.3x, against 1.9-2.7x at 0); where one update's debris is more than that
+  // (fast wear) it moves at every update as 0 does (docs/collapse_mode.md, "Deferred moves").
+  double collapse_move_fraction = 1e-3;
   // Collapse mode: a move's validity check skips the pairs of triangles that cannot meet (cached
   // clearances: collapse_strategy.cpp, check_move), with the same answers as testing every pair.
   // Off only to check that claim.

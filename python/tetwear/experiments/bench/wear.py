@@ -40,8 +40,8 @@ def add_parser(sub) -> None:
                    help="wear acceleration factor of the accelerated runs (default 1e6)")
     p.add_argument("--mode", choices=("remove", "collapse", "both"), default="remove",
                    help="wall mode; both: removal and collapse floors timed in the same interleaved blocks")
-    p.add_argument("--move-fraction", type=float, default=0.0,
-                   help="collapse walls' collapse_move_fraction (default 0: a move at every update)")
+    p.add_argument("--move-fraction", type=float, default=1e-3,
+                   help="collapse walls' collapse_move_fraction (default 1e-3, the walls' own; 0: a move at every update)")
     p.set_defaults(func=run)
 
 
@@ -57,7 +57,7 @@ def kuhn_plate(lo: float, hi: float, h: float, thickness: float):
     return np.ascontiguousarray(nodes), np.ascontiguousarray(tets), np.ascontiguousarray(bottom)
 
 
-def tet_floor(width: float, h: float, mode: str, move_fraction: float = 0.0):
+def tet_floor(width: float, h: float, mode: str, move_fraction: float = 1e-3):
     from tetwear import _core as c
     nodes, tets, bottom = kuhn_plate(-0.05 * width, 1.05 * width, h, PLATE_THICKNESS_M)
     wall = c.TetWall(nodes, tets, bottom, mode=mode, collapse_move_fraction=move_fraction)

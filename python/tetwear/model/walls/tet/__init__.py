@@ -50,10 +50,11 @@ def describe(wall) -> str:
         Field("update_interval_steps", Integer(ge=1), 1, "apply the accumulated debris every N steps"),
         Field("collapse_min_volume_fraction", Number(gt=0, lt=1), 0.05,
               "collapse: an element below this fraction of its original volume is removed"),
-        Field("collapse_move_fraction", Number(ge=0, le=1), 0.0,
+        Field("collapse_move_fraction", Number(ge=0, le=1), 1e-3,
               "collapse: debris is held until some face's debris reaches this fraction of its element's "
-              "original volume, then all of it moves the nodes (0: every update); 0.25 makes slow wear "
-              "as cheap as removal mode but delays breakthrough (docs/collapse_mode.md)"),
+              "original volume, then all of it moves the nodes (0: every update); the default 1e-3 makes "
+              "slow wear cost about what removal mode does, the surface lagging by at most 1e-3 of an "
+              "element (docs/collapse_mode.md)"),
         Field("cell_size_m", Number(ge=0), 0.0,
               "contact-surface grid cell size (0: chosen from the triangle sizes)"),
         Field("periodic_ends", String(PERIODIC_ENDS), "auto",

@@ -49,8 +49,12 @@ def element_size(volume_m3: float, count: int) -> float:
 def _mode_key(mode: str, move_fraction: float) -> tuple[str, str]:
     if mode != "collapse":
         return "remove", "removal mode"
-    if move_fraction > 0:
+    if move_fraction >= 0.1:
         return "collapse f=0.25", f"collapse mode (collapse_move_fraction = {move_fraction:g}; measured at 0.25)"
+    if move_fraction > 0:
+        # Under the fast wear where the guard acts, an update's debris is far above such a fraction
+        # of an element, so the wall moves at every update, as at 0.
+        return "collapse", f"collapse mode (collapse_move_fraction = {move_fraction:g}; measured at 0)"
     return "collapse", "collapse mode (collapse_move_fraction = 0)"
 
 
