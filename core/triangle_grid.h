@@ -371,10 +371,18 @@ class TriangleGrid::Found {
   Found(const Found&) = delete;
   Found& operator=(const Found&) = delete;
   bool add(int t) {  // false if already there
-    for (int k = 0; k < n_; ++k)
-      if (data_[k] == t) return false;
+    if (n_ < kLinear) {
+      for (int k = 0; k < n_; ++k)
+        if (data_[k] == t) return false;
+    } else {
+      // Past kLinear triangles (the large balls of collapse mode's validity checks find 30-100) a
+      // linear search costs n^2 / 2 compares a query: look the id up in a hash set instead.
+      if (n_ == kLinear) rehash();
+      if (!hash_insert(t)) return false;
+    }
     if (n_ == cap_) grow();
     data_[n_++] = t;
+    if (n_ > kLinear && 2 * n_ > static_cast<int>(table_.size())) rehash();
     return true;
   }
   int size() const { return n_; }
@@ -388,8 +396,26 @@ class TriangleGrid::Found {
     data_ = heap_.data();
     cap_ *= 2;
   }
+  static constexpr int kLinear = 16;
+  static size_t slot_of(int t, size_t mask) { return (static_cast<uint32_t>(t) * 2654435761u) & mask; }
+  bool hash_insert(int t) {  // false if already there
+    const size_t mask = table_.size() - 1;
+    for (size_t k = slot_of(t, mask);; k = (k + 1) & mask) {
+      if (table_[k] == t) return false;
+      if (table_[k] < 0) {
+        table_[k] = t;
+        return true;
+      }
+    }
+  }
+  void rehash() {  // a table at least 4x the ids held, holding them all
+    size_t size = 64;
+    while (size < 4 * static_cast<size_t>(n_ + 1)) size *= 2;
+    table_.assign(size, -1);
+    for (int k = 0; k < n_; ++k) hash_insert(data_[k]);
+  }
   int local_[64];
-  std::vector<int> heap_;
+  std::vector<int> heap_, table_;
   int* data_ = local_;
   int n_ = 0, cap_ = 64;
 };

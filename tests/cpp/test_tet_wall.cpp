@@ -952,9 +952,14 @@ TEST(TetWall, CollapseMatchesDebrisAndRemovalMode) {
     EXPECT_NEAR(sr.total_debris_m3, given_r, 1e-12 * given_r);
     EXPECT_NEAR(sc.total_debris_m3, given_c, 1e-12 * given_c);
     EXPECT_GT(sc.collapse_moves, 0);
-    // The difference is what removal mode holds in partly worn tets (both balances are exact):
-    // at most one element volume here, reached when the total is a whole number of elements.
-    EXPECT_NEAR(sc.removed_volume_m3, sr.removed_volume_m3, v_el * (1 + 1e-9));
+    // The difference is what each mode holds (both balances are exact): removal mode holds at most
+    // one element volume in partly worn tets here, reached when the total is a whole number of
+    // elements; collapse mode with moves at every update holds none, and with deferred moves what
+    // its faces hold (below 4 f of each tet, checked above: sub-iterations stop once no face is
+    // ripe).
+    SCOPED_TRACE(fraction);
+    EXPECT_LE(sr.held_debris_m3, v_el * (1 + 1e-9));
+    if (fraction == 0.0) EXPECT_NEAR(sc.removed_volume_m3, sr.removed_volume_m3, v_el * (1 + 1e-9));
     // Nothing found "no material" (the block is three elements deep).
     EXPECT_EQ(sc.lost_debris_m3, 0.0);
     EXPECT_EQ(sr.lost_debris_m3, 0.0);

@@ -647,9 +647,19 @@ void CollapseStrategy::update(double time) {
   for (int iter = 0; iter < kMaxSubIterations; ++iter) {
     pay_debt();
     tidy_pending();
-    // What is left below the resolvable debris everywhere (a matched move's rounding residue, a
-    // trickle of slow wear) waits, held, for more.
-    if (std::none_of(pending_faces_.begin(), pending_faces_.end(), [&](int slot) { return resolvable(slot); })) break;
+    // Sub-iterations go on while some face is ripe; what is left below that everywhere (a matched
+    // move's rounding residue, the tail of a move that could not match its debris) waits, held,
+    // for more. Why: where the faces' asks cancel at shared nodes (the flanks of a pit) a move
+    // realises a small part of its debris even at the scale cap, and under fast wear the updates
+    // went on for up to 64 sub-iterations of ever smaller remainders, each checking every moved
+    // triangle (`bench wear`, 5 mm floor at a = 1e6: 7.4 moves per update).
+    if (std::none_of(pending_faces_.begin(), pending_faces_.end(), [&](int slot) { return ripe(slot); })) break;
+    // 0. A face whose pending debris alone is at least its element's volume wears that element by
+    // whole-element removal (the accumulator, cascade and carry rule; the excess moves the faces it
+    // uncovers): a move would take the element to its degeneracy limit anyway, and under fast wear
+    // (several elements per update) each such element cost a clamped sub-iteration that checked
+    // every moved triangle again (`bench wear`, 5 mm floor at a = 1e6: 5.8 moves per update, nearly
+    // all clamped).
 
     // 1. Displacement field. Faces none of whose nodes may move wear by removal instead.
     std::vector<int> moved;
@@ -748,10 +758,40 @@ void CollapseStrategy::update(double time) {
         }
       }
     };
+    // 3a. The degeneracy cut, node by node: the moved nodes of a tet that the move would take to its
+    // limit before s move only as far as that tet allows (the least such fraction of their move
+    // over their tets) and are held still after the move, all in the same pass, as the travel
+    // budget does; the clamp then cuts the whole move only where the cut field still reaches a
+    // limit. Why: cutting the whole move at the first tet to degenerate took one sub-iteration per
+    // degenerating tet under fast wear, each checking every moved triangle again (`bench wear`'s
+    // 5 mm floor at a = 1e6: 5.8 moves per update, nearly all clamped).
+    std::vector<int> spent;
+    {
+      std::vector<double> part(moved.size(), 1.0);
+      bool cut = false;
+      for (size_t i = 0; i < affected.size(); ++i) {
+        double c[4] = {coef[i][0] - eps * w_.vol0_[affected[i]], coef[i][1], coef[i][2], coef[i][3]};
+        const double reach = s * (std::abs(c[1]) + s * (std::abs(c[2]) + s * std::abs(c[3])));
+        if (c[0] > 0.0 && reach * (1.0 + 1e-12) < c[0]) continue;
+        const double r = first_root(c, s);
+        if (!(r < s)) continue;
+        for (int v : w_.tets_[affected[i]])
+          if (node_mark_[v] >= 0) part[node_mark_[v]] = std::min(part[node_mark_[v]], r / s);
+        cut = true;
+      }
+      if (cut) {
+        for (size_t k = 0; k < moved.size(); ++k)
+          if (part[k] < 1.0) {
+            disp_[moved[k]] *= part[k];
+            spent.push_back(moved[k]);
+          }
+        cubics();
+        ++clamps_;
+      }
+    }
     clamp();
     // 3b. The travel budget: nodes this move would take past theirs move only to it (and are held
     // still after the move); the cubics and the clamp are taken again for the field so cut.
-    std::vector<int> spent;
     for (int v : moved) {
       const double len = disp_[v].norm();
       const double left = std::max(0.0, travel_limit_[v] - travelled_[v]);
@@ -763,7 +803,7 @@ void CollapseStrategy::update(double time) {
       cubics();
       clamp();
     }
-    if (clamped) ++clamps_;  // degeneracy clamps only: a budget cut is not one
+    if (clamped) ++clamps_;  // degeneracy cuts and clamps only: a budget cut is not one
     // 4. Validity. The move must take volume away: where the faces' normals disagree (a rough
     // patch, the rim of a hole) the field can leave the live volume as it is or grow it, and the
     // scale cap would then book a negative removed volume; such faces wear by removal this time.
