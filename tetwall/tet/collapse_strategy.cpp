@@ -1,7 +1,7 @@
 // Collapse mode: instead of removing whole tets, the exposed nodes of the touched faces move inward
 // so that the volume the solid loses equals the debris; tets that degenerate are removed.
 //
-// Deferred moves (collapse_move_fraction f > 0; f = 0, the default, moves at every update). A
+// Deferred moves (collapse_move_fraction f, default 1e-3; f = 0 moves at every update). A
 // face's debris waits ("pending", held in the balance) until some face's pending debris reaches f
 // of its element's original volume; the next update then moves all pending debris, and an update
 // where no face has ripened is skipped in O(1), as removal mode's idle updates are. Why: the cost
@@ -10,9 +10,11 @@
 // collapse mode cost 6-18x removal at the thesis's wear rate, where each step's debris is tiny.
 // All pending faces move together, not only the ripe ones: a face moved alone sinks its nodes into
 // a spike among still neighbours, and on the thin plate such moves delayed the breakthrough and
-// left loops that opened and closed as holes. Even so f = 0.25 delays the thin plate's
-// breakthrough (docs/collapse_mode.md), hence the default 0. The surface lags the debris by less
-// than f of an element per face (removal mode lags by up to one element).
+// left loops that opened and closed as holes. The default 1e-3 makes the thesis's slow wear cost
+// what removal does while the surface lags the debris by a thousandth of an element; where an
+// update carries more (fast wear) every update moves, as at 0. Sub-iterations go on while some
+// face is ripe (update()). The surface lags the debris by less than f of an element per face
+// (removal mode lags by up to one element).
 //
 // One move per sub-iteration:
 //  1. Displacement field. A face f with pending debris q_f and outward unit normal n_f asks each of
@@ -23,8 +25,10 @@
 //     (a determinant of three vectors linear in s), so the live volume change dL(s) is an exact
 //     cubic; s* is its first root of dL(s) = -Q, Q the pending debris. (The thesis iterates a
 //     rescaling instead, appendix D.2; the cubic is exact to rounding.)
-//  3. Degeneracy clamp. No tet may pass below collapse_min_volume_fraction of its original volume:
-//     s is cut to the first s where one reaches it (again a cubic root). Tets at the limit after
+//  3. Degeneracy cut and clamp. No tet may pass below collapse_min_volume_fraction of its original
+//     volume: the moved nodes of each tet that would reach it before s move only as far as that tet
+//     allows (its first root, again a cubic's) and are held still for the rest of the update (3a
+//     in update()); s itself is cut only where the field so cut still reaches a limit. Tets at the limit after
 //     the move are removed, their remaining volume booked as removed: it is paid from the debris
 //     they carry, and what that cannot pay is a debt the next debris repays (never more than one
 //     tet's remaining volume per degenerate tet). Their leftover debris carries behind them as in
@@ -50,8 +54,8 @@
 //     pending debris wears by whole-element removal this update (the removal-mode accumulator,
 //     cascade and carry rule, with its lost-debris booking where nothing is behind). Debris on a
 //     face none of whose nodes may move wears by removal of its tet in the same way.
-// Sub-iterations repeat while debris is pending and the previous move was clamped or cut by the
-// travel budget, at most 64 per update; what remains stays pending (held) for the next update.
+// Sub-iterations repeat while some face is ripe and the previous move was cut, clamped or short of
+// its debris, at most 64 per update; what remains stays pending (held) for the next update.
 #include <algorithm>
 #include <cmath>
 #include <limits>
