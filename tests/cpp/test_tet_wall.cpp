@@ -959,7 +959,9 @@ TEST(TetWall, CollapseMatchesDebrisAndRemovalMode) {
     // ripe).
     SCOPED_TRACE(fraction);
     EXPECT_LE(sr.held_debris_m3, v_el * (1 + 1e-9));
-    if (fraction == 0.0) EXPECT_NEAR(sc.removed_volume_m3, sr.removed_volume_m3, v_el * (1 + 1e-9));
+    if (fraction == 0.0) {
+      EXPECT_NEAR(sc.removed_volume_m3, sr.removed_volume_m3, v_el * (1 + 1e-9));
+    }
     // Nothing found "no material" (the block is three elements deep).
     EXPECT_EQ(sc.lost_debris_m3, 0.0);
     EXPECT_EQ(sr.lost_debris_m3, 0.0);
@@ -1025,6 +1027,47 @@ TEST(TetWall, CollapseMovesNoNodeMoreThanAQuarterElementPerUpdate) {
   }
   EXPECT_GT(largest, 0.2 * h);  // the bound was reached, not skirted
   EXPECT_GT(w.stats().removed_volume_m3, 5.0 * h * h * h / 6.0);
+}
+
+// The top face of a block of 1 cm cubes whose centroid lies nearest (x, y).
+int top_face_near(const TetWall& w, const BoxMesh& m, double x, double y, double z_top) {
+  int best = -1;
+  double d_best = 1e300;
+  for (int t = 0; t < w.tet_count(); ++t)
+    for (int k = 0; k < 4; ++k) {
+      if (w.triangle_of(t, k) < 0) continue;
+      const Vec3i f = tet_face(m.tets[t], k);
+      const Vec3 c = (m.nodes[f[0]] + m.nodes[f[1]] + m.nodes[f[2]]) / 3.0;
+      if (std::abs(c.z() - z_top) > 1e-9) continue;
+      const double d = std::hypot(c.x() - x, c.y() - y);
+      if (d < d_best) d_best = d, best = w.triangle_of(t, k);
+    }
+  return best;
+}
+
+TEST(TetWall, CollapseDoesNotMoveTheRoundingResidueOfAMatchedMove) {
+  // A move matches its debris to rounding and leaves a residue of about 1e-16 of it pending, which
+  // no node move can realise (tet volumes are known to about 1e-16 of themselves). Updates with no
+  // new debris must not move again: on the earlier code each of them made a move of that residue,
+  // with a full validity check. At f = 0 too: the residue is below kResolvableFraction.
+  const double h = 0.01;
+  BoxMesh m = box_mesh(4, 4, 3, h);
+  for (double fraction : {0.0, 1e-3}) {
+    TetWallParams p;
+    p.mode = TetWallMode::collapse;
+    p.collapse_move_fraction = fraction;
+    TetWall w(m.nodes, m.tets, m.faces_on(2, 0), {}, p);
+    const int top = top_face_near(w, m, 2 * h, 2 * h, 3 * h);
+    ASSERT_GE(top, 0);
+    deposit_on(w, top, 0.1 * h * h * h / 6.0);
+    w.update(0.0);
+    const int64_t moves = w.stats().collapse_moves;
+    EXPECT_GE(moves, 1);
+    for (int update = 1; update <= 10; ++update) w.update(update * 1e-3);
+    EXPECT_EQ(w.stats().collapse_moves, moves) << "f = " << fraction;
+    expect_balanced(w);
+    EXPECT_LT(w.stats().held_debris_m3, 1e-9 * h * h * h / 6.0);
+  }
 }
 
 TEST(TetWall, CollapseBreaksThroughAPlateAndNumbersItsHoles) {
