@@ -269,17 +269,13 @@ int CollapseStrategy::check_move_all_pairs(const std::vector<int>& moved, const 
   // check_move's covered triangles, by index in the same sorted list of moved triangles: pairs
   // that cannot meet are not looked at (the same pairs are found, in the same order).
   const std::vector<uint8_t>& safe = scratch_safe_;
-  auto pos = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? Vec3(w_.nodes_[v] + s * disp_[v]) : w_.nodes_[v]; };
+  auto pos = [&](int v) { return moved_position(v, s); };
   for (int t : affected) {
     const Tet& e = w_.tets_[t];
     if (exact_tet_orientation(pos(e[0]), pos(e[1]), pos(e[2]), pos(e[3])) <= 0) return 1;
   }
   const TriangleMesh& mesh = w_.mesh_;
-  std::vector<int>& tris = scratch_tris_;
-  tris.clear();
-  for (int v : moved)
-    for (int id : mesh.triangles_at(v)) tris.push_back(id);
-  sort_unique(tris, id_mark(mesh.triangle_slots()));
+  std::vector<int>& tris = triangles_at_moved(moved);
   const int n_moved = static_cast<int>(tris.size());
   // Local corner list: each node once, moved nodes at their new position.
   if (local_of_.size() != w_.nodes_.size()) local_of_.assign(w_.nodes_.size(), -1);
@@ -444,15 +440,23 @@ bool CollapseStrategy::edge_wraps_in_move(int id, Pos pos) const {
   return false;
 }
 
-bool CollapseStrategy::any_edge_wraps(const std::vector<int>& moved, double s) {
-  auto pos = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? Vec3(w_.nodes_[v] + s * disp_[v]) : w_.nodes_[v]; };
+Vec3 CollapseStrategy::moved_position(int v, double s) const {
+  return node_mark_[v] >= 0 ? Vec3(w_.nodes_[v] + s * disp_[v]) : w_.nodes_[v];
+}
+
+std::vector<int>& CollapseStrategy::triangles_at_moved(const std::vector<int>& moved) {
   const TriangleMesh& mesh = w_.mesh_;
   std::vector<int>& tris = scratch_tris_;
   tris.clear();
   for (int v : moved)
     for (int id : mesh.triangles_at(v)) tris.push_back(id);
   sort_unique(tris, id_mark(mesh.triangle_slots()));
-  for (int id : tris)
+  return tris;
+}
+
+bool CollapseStrategy::any_edge_wraps(const std::vector<int>& moved, double s) {
+  auto pos = [&](int v) { return moved_position(v, s); };
+  for (int id : triangles_at_moved(moved))
     if (edge_wraps_in_move(id, pos)) return true;
   return false;
 }
@@ -468,7 +472,7 @@ bool CollapseStrategy::any_edge_wraps(const std::vector<int>& moved, double s) {
 // filter stays exact where the surface already passes through itself.
 int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vector<int>& affected, double s,
                                  std::vector<int>& involved) {
-  auto pos = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? Vec3(w_.nodes_[v] + s * disp_[v]) : w_.nodes_[v]; };
+  auto pos = [&](int v) { return moved_position(v, s); };
   for (int t : affected) {
     const Tet& e = w_.tets_[t];
     if (exact_tet_orientation(pos(e[0]), pos(e[1]), pos(e[2]), pos(e[3])) <= 0) return 1;
@@ -478,11 +482,7 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
   for (int v : moved) step = std::max(step, (s * disp_[v]).norm());
   const double travel_after = travel_ + step;
   const TriangleMesh& mesh = w_.mesh_;
-  std::vector<int>& tris = scratch_tris_;
-  tris.clear();
-  for (int v : moved)
-    for (int id : mesh.triangles_at(v)) tris.push_back(id);
-  sort_unique(tris, id_mark(mesh.triangle_slots()));
+  std::vector<int>& tris = triangles_at_moved(moved);
   const int n_moved = static_cast<int>(tris.size());
   if (local_of_.size() != w_.nodes_.size()) local_of_.assign(w_.nodes_.size(), -1);
   std::vector<Vec3>& pts = scratch_pts_;

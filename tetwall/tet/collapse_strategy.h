@@ -58,6 +58,10 @@ class CollapseStrategy final : public WearStrategy {
   // one does; this one, run only then, lists the pairs in the order that decides `involved`).
   int check_move_all_pairs(const std::vector<int>& moved, const std::vector<int>& affected, double s,
                            double travel_after, std::vector<int>& involved);
+  // Node v at scale s of this move's displacement field (where it is when it does not move).
+  Vec3 moved_position(int v, double s) const;
+  // The exposed triangles at the moved nodes, sorted, each once (in scratch_tris_).
+  std::vector<int>& triangles_at_moved(const std::vector<int>& moved);
   // sort_unique's marks, for ids below `ids`.
   std::vector<uint8_t>& id_mark(int ids);
   // Triangle id's cached clearance still holds once the surface has travelled travel_after.
