@@ -303,8 +303,8 @@ def test_thin_plate_first_hole_where_and_when_the_stream_says(mode, seed):
       through the plate is gone is resolved to one element size.
     - collapse: D averaged over a node's star (the 2 x 2 bins around a mesh node). A node moves by
       the debris of its faces over its share of their area, so the surface sinks by the star's mean
-      depth, not by the deepest bin's. (Per bin, collapse mode opened 1-7 ms after the deepest bin
-      passed T + h in 4 of 5 seeds, while the star mean had not reached T + h in any.)
+      depth, not by the deepest bin's. (Per bin, collapse mode opened after the deepest bin had
+      passed T + h in 3 of 5 seeds, by 4-39 ms; the star mean had reached T + h in none.)
     Collapse mode is judged over two seeds of the stream. The run then
     goes on for 20 ms: the hole stays open for at least 5 ms, the removed volume rises, the balance
     stays exact, and hole numbers run 1, 2, ... in opening order. (The stream lands 5 mm from the rim:

@@ -87,8 +87,8 @@ constexpr double kMaxTravelPerUpdate = 0.25;
 // (the rounding residue a matched move leaves) realises nothing, keeps its debris pending, and was
 // made again at every update and in up to 64 sub-iterations of each, every one with a full
 // validity check: on the a = 200 thin plate 4.4 moves per step, most of them of such residue
-// (docs/collapse_mode.md, "Resolvable debris"). The surface lags the debris by at most this
-// fraction of an element per face.
+// (docs/collapse_mode.md, "Cost and accuracy on the current code"). The surface lags the debris by
+// at most this fraction of an element per face.
 constexpr double kResolvableFraction = 1e-9;
 
 double cubic(const double c[4], double s) { return c[0] + s * (c[1] + s * (c[2] + s * c[3])); }
@@ -658,12 +658,6 @@ void CollapseStrategy::update(double time) {
     // went on for up to 64 sub-iterations of ever smaller remainders, each checking every moved
     // triangle (`bench wear`, 5 mm floor at a = 1e6: 7.4 moves per update).
     if (std::none_of(pending_faces_.begin(), pending_faces_.end(), [&](int slot) { return ripe(slot); })) break;
-    // 0. A face whose pending debris alone is at least its element's volume wears that element by
-    // whole-element removal (the accumulator, cascade and carry rule; the excess moves the faces it
-    // uncovers): a move would take the element to its degeneracy limit anyway, and under fast wear
-    // (several elements per update) each such element cost a clamped sub-iteration that checked
-    // every moved triangle again (`bench wear`, 5 mm floor at a = 1e6: 5.8 moves per update, nearly
-    // all clamped).
 
     // 1. Displacement field. Faces none of whose nodes may move wear by removal instead.
     std::vector<int> moved;
