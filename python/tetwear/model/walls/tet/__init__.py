@@ -52,7 +52,7 @@ def describe(wall) -> str:
               "collapse: an element below this fraction of its original volume is removed"),
         Field("collapse_move_fraction", Number(ge=0, le=1), 1e-3,
               "collapse: debris is held until some face's debris reaches this fraction of its element's "
-              "original volume, then it and the pending faces next to it move their nodes (0: every update); the default 1e-3 makes "
+              "original volume, then all of it moves the nodes (0: every update); the default 1e-3 makes "
               "slow wear cost about what removal mode does, the surface lagging by at most 1e-3 of an "
               "element (docs/collapse_mode.md)"),
         Field("cell_size_m", Number(ge=0), 0.0,
