@@ -742,14 +742,19 @@ void CollapseStrategy::update(double time) {
     double s = std::min(s_star, kScaleCap);
     // 3. Clamp at the first tet reaching the degeneracy limit.
     bool clamped = false;
+    // The first scale in (0, s] at which affected tet i reaches its degeneracy limit, or s when it
+    // does not before s.
+    auto limit_root = [&](size_t i) {
+      double c[4] = {coef[i][0] - eps * w_.vol0_[affected[i]], coef[i][1], coef[i][2], coef[i][3]};
+      // No root in (0, s] when the terms in s cannot outweigh c0 there (a margin far above the
+      // rounding of first_root's evaluations): most tets are far from their limit.
+      const double reach = s * (std::abs(c[1]) + s * (std::abs(c[2]) + s * std::abs(c[3])));
+      if (c[0] > 0.0 && reach * (1.0 + 1e-12) < c[0]) return s;
+      return std::min(s, first_root(c, s));
+    };
     auto clamp = [&]() {
       for (size_t i = 0; i < affected.size(); ++i) {
-        double c[4] = {coef[i][0] - eps * w_.vol0_[affected[i]], coef[i][1], coef[i][2], coef[i][3]};
-        // No root in (0, s] when the terms in s cannot outweigh c0 there (a margin far above the
-        // rounding of first_root's evaluations): most tets are far from their limit.
-        const double reach = s * (std::abs(c[1]) + s * (std::abs(c[2]) + s * std::abs(c[3])));
-        if (c[0] > 0.0 && reach * (1.0 + 1e-12) < c[0]) continue;
-        const double r = first_root(c, s);
+        const double r = limit_root(i);
         if (r < s) {
           s = r;
           clamped = true;
@@ -766,25 +771,20 @@ void CollapseStrategy::update(double time) {
     std::vector<int> spent;
     {
       std::vector<double> part(moved.size(), 1.0);
-      bool cut = false;
       for (size_t i = 0; i < affected.size(); ++i) {
-        double c[4] = {coef[i][0] - eps * w_.vol0_[affected[i]], coef[i][1], coef[i][2], coef[i][3]};
-        const double reach = s * (std::abs(c[1]) + s * (std::abs(c[2]) + s * std::abs(c[3])));
-        if (c[0] > 0.0 && reach * (1.0 + 1e-12) < c[0]) continue;
-        const double r = first_root(c, s);
+        const double r = limit_root(i);
         if (!(r < s)) continue;
         for (int v : w_.tets_[affected[i]])
           if (node_mark_[v] >= 0) part[node_mark_[v]] = std::min(part[node_mark_[v]], r / s);
-        cut = true;
+        clamped = true;
       }
-      if (cut) {
+      if (clamped) {
         for (size_t k = 0; k < moved.size(); ++k)
           if (part[k] < 1.0) {
             disp_[moved[k]] *= part[k];
             spent.push_back(moved[k]);
           }
         cubics();
-        ++clamps_;
       }
     }
     clamp();
@@ -801,7 +801,7 @@ void CollapseStrategy::update(double time) {
       cubics();
       clamp();
     }
-    if (clamped) ++clamps_;  // degeneracy cuts and clamps only: a budget cut is not one
+    if (clamped) ++clamps_;  // moves cut or clamped at a degeneracy limit (a budget cut is not one)
     // 4. Validity. The move must take volume away: where the faces' normals disagree (a rough
     // patch, the rim of a hole) the field can leave the live volume as it is or grow it, and the
     // scale cap would then book a negative removed volume; such faces wear by removal this time.
