@@ -38,6 +38,9 @@ endif()
 # Bitwise repeatability needs the same floating-point operations in every build: no fast-math,
 # no contraction into FMA that depends on inlining decisions.
 target_compile_options(tetwear_options INTERFACE -ffp-contract=off)
+# sqrt never sets errno (no code reads it), so loops over lanes can use the vector square root;
+# the root itself is IEEE-exact either way.
+target_compile_options(tetwear_options INTERFACE -fno-math-errno)
 
 add_subdirectory(core)
 add_subdirectory(tetwall)

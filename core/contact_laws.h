@@ -87,6 +87,8 @@ struct AnyLaw {
 };
 template <bool Hertz, bool PerContact, bool Tangential, bool Rolling, bool Torsion>
 struct FixedLaw {
+  static constexpr bool kHertz = Hertz, kPerContact = PerContact, kTangential = Tangential;
+  static constexpr bool kRolling = Rolling, kTorsion = Torsion;
   static constexpr bool hertz(const ContactParams&) { return Hertz; }
   static constexpr bool per_contact(const ContactParams&) { return PerContact; }  // linear law only
   static constexpr bool tangential(const ContactParams&) { return Tangential; }

@@ -218,6 +218,7 @@ void NeighborList::build(const Particles& p, const PeriodicAxes& periodic) {
     std::vector<uint32_t> fill(rstart.begin(), rstart.end() - 1);
     for (uint32_t k = 0; k < partner.size(); ++k) rpair[fill[partner[k]]++] = k;
   }
+  fill_reverse_slots();
   ref_position_ = p.position;
   valid_ = true;
   ++builds;
@@ -292,6 +293,14 @@ void NeighborList::load_state(StateReader& r) {
   r.get_vector(rstart);
   r.get_vector(rpair);
   r.get_vector(ref_position_);
+  if (rpair.size() != np || std::any_of(rpair.begin(), rpair.end(), [np](uint32_t k) { return k >= np; }))
+    throw std::runtime_error("checkpoint is damaged: its neighbour list's reverse index does not match its pairs");
+  fill_reverse_slots();
+}
+
+void NeighborList::fill_reverse_slots() {
+  rslot.resize(rpair.size());
+  for (uint32_t q = 0; q < rpair.size(); ++q) rslot[rpair[q]] = q;
 }
 
 }  // namespace tw

@@ -26,6 +26,9 @@ class NeighborList {
   // Reverse index: pairs in which particle j is the partner, [rstart[j], rstart[j+1]).
   std::vector<uint32_t> rstart;
   std::vector<uint32_t> rpair;
+  // Per pair, its place in the reverse index (rpair[rslot[k]] == k): the pair loop writes each
+  // pair's reaction there, so the partner's gather reads them in a row. Derived, not saved.
+  std::vector<uint32_t> rslot;
 
   double skin = 0.0;
   int64_t builds = 0;
@@ -53,6 +56,7 @@ class NeighborList {
   void load_state(StateReader& r);
 
  private:
+  void fill_reverse_slots();  // rslot from rpair
   std::vector<Vec3> ref_position_;   // positions at the last build
   bool valid_ = false;
   bool has_sliding_ = true, has_rolling_ = true, has_torsion_ = true;

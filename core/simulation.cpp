@@ -7,6 +7,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "pair_lanes.h"
 #include "work_split.h"
 
 namespace tw {
@@ -190,10 +191,163 @@ double Simulation::pair_forces() {
 
 template <class Law>
 double Simulation::pair_forces_as() {
+  if constexpr (Law::kRolling || Law::kTorsion) return pair_forces_scalar<Law>();
+  else return pair_forces_lanes<Law>();
+}
+
+// Evaluates the used contacts of a chunk and adds their results in the order they were laid out:
+// to the forces and torques of their particles, to the pair reactions and springs, and to the
+// running elastic energy, which it returns.
+// What a chunk's contacts read and write besides their layout.
+struct PairArrays {
+  const Vec3* __restrict vel;
+  const Vec3* __restrict omega;
+  const double* __restrict radius;
+  const double* __restrict mass;
+  Vec3* __restrict force;
+  Vec3* __restrict torque;
+  Vec3* __restrict reaction;
+  Vec3* __restrict reaction_torque;
+  Vec3* __restrict sliding;
+  const uint32_t* __restrict rslot;
+};
+
+// Completes the layout of a chunk's used contacts (the particles' radii, masses, velocities and the
+// springs), evaluates them, and adds their results in the order they were laid out: to the forces
+// and torques of their particles, to the pair reactions and springs, and to the running elastic
+// energy, which it returns.
+template <class Law>
+[[gnu::noinline]] static double flush_pair_chunk(PairChunk& C, int used, const PairArrays& A, const ContactParams& cp,
+                                                 const ContactConstants& kc, double dt, double elastic) {
+  for (int c = 0; c < used; ++c) {
+    PairLanes& L = C.lanes[c / kPairLanes];
+    const int l = c % kPairLanes;
+    const uint32_t i = C.particle[c], j = C.partner[c], k = C.pair[c];
+    L.ri[l] = A.radius[i], L.rj[l] = A.radius[j], L.mi[l] = A.mass[i], L.mj[l] = A.mass[j];
+    const Vec3 dv = A.vel[i] - A.vel[j];
+    L.dvx[l] = dv[0], L.dvy[l] = dv[1], L.dvz[l] = dv[2];
+    L.wix[l] = A.omega[i][0], L.wiy[l] = A.omega[i][1], L.wiz[l] = A.omega[i][2];
+    L.wjx[l] = A.omega[j][0], L.wjy[l] = A.omega[j][1], L.wjz[l] = A.omega[j][2];
+    if constexpr (Law::kTangential) L.sx[l] = A.sliding[k][0], L.sy[l] = A.sliding[k][1], L.sz[l] = A.sliding[k][2];
+  }
+  const int groups = (used + kPairLanes - 1) / kPairLanes;
+  for (int l = used; l < groups * kPairLanes; ++l) C.lanes[l / kPairLanes].pad(l % kPairLanes);
+  for (int g = 0; g < groups; ++g) evaluate_pair_lanes<Law>(cp, kc, dt, C.lanes[g]);
+  for (int c = 0; c < used; ++c) {
+    const PairLanes& L = C.lanes[c / kPairLanes];
+    const int l = c % kPairLanes;
+    const uint32_t i = C.particle[c], k = C.pair[c], q = A.rslot[k];
+    const Vec3 f(L.fx[l], L.fy[l], L.fz[l]);
+    A.force[i] += f;
+    A.torque[i] += Vec3(L.tix[l], L.tiy[l], L.tiz[l]);
+    A.reaction[q] = f;
+    A.reaction_torque[q] = Vec3(L.tpx[l], L.tpy[l], L.tpz[l]);
+    if constexpr (Law::kTangential) A.sliding[k] = Vec3(L.sx[l], L.sy[l], L.sz[l]);
+    elastic += L.elastic[l];
+  }
+  return elastic;
+}
+
+// The pair loop in two passes over a thread's share: the first runs the list, relaxes the springs of
+// pairs that separated and lays out the touching ones, kPairLanes to a group (PairLanes); each full
+// chunk of groups is evaluated lane-parallel (evaluate_pair_lanes) and its results are added in the
+// order the first pass met the contacts, so every sum is the scalar loop's, bit for bit.
+template <class Law>
+double Simulation::pair_forces_lanes() {
   const size_t n = particles_.size();
   const size_t npairs = neighbors_.partner.size();
   pair_force_.resize(npairs);
   pair_torque_j_.resize(npairs);
+  pair_on_.resize(npairs);
+  const ContactParams cp = params_.contact;
+  const ContactConstants kc = contact_k_;
+  const double dt = dt_;
+  const Vec3 gravity = params_.gravity;
+  const PeriodicAxes per = periodic_;
+  const bool periodic = per.any();
+
+  Particles& P = particles_;
+  const Vec3* __restrict pos = P.position.data();
+  const Vec3* __restrict vel = P.velocity.data();
+  const Vec3* __restrict omega = P.omega.data();
+  const double* __restrict radius = P.radius.data();
+  const double* __restrict mass = P.mass.data();
+  Vec3* __restrict force = P.force.data();
+  Vec3* __restrict torque = P.torque.data();
+  NeighborList& NL = neighbors_;
+  const uint32_t* __restrict start = NL.start.data();
+  const uint32_t* __restrict partner = NL.partner.data();
+  uint8_t* __restrict touching = NL.touching.data();
+  Vec3* __restrict sliding = Law::kTangential ? NL.sliding.data() : nullptr;
+  Vec3* __restrict reaction = pair_force_.data();
+  Vec3* __restrict reaction_torque = pair_torque_j_.data();
+
+  const double* __restrict pair_cost = share_cost_.pair.data();
+  auto cost_before = [pair_cost](size_t i) { return pair_cost[i]; };
+  if (pair_chunks_.size() < static_cast<size_t>(params_.threads)) pair_chunks_.resize(params_.threads);
+  const uint32_t* __restrict rslot = NL.rslot.data();
+  uint8_t* __restrict reaction_on = pair_on_.data();
+  const PairArrays A{vel, omega, radius, mass, force, torque, reaction, reaction_torque, sliding, rslot};
+
+  size_t contacts = 0;
+  double elastic = 0.0;
+#pragma omp parallel num_threads(params_.threads) reduction(+ : contacts) reduction(+ : elastic)
+  {
+    const int part = omp_get_thread_num(), parts = omp_get_num_threads();
+    const size_t first = share_begin(n, part, parts, cost_before), last = share_begin(n, part + 1, parts, cost_before);
+    PairChunk& C = pair_chunks_[part];
+    size_t my_contacts = 0;  // in registers: the reduction's variables live in memory
+    double my_elastic = 0.0;
+    int used = 0;            // contacts laid out in C
+    for (size_t i = first; i < last; ++i) {
+      const Vec3 xi = pos[i];
+      const double ri = radius[i];
+      force[i] = mass[i] * gravity;
+      torque[i] = Vec3::Zero();
+      const uint32_t end = start[i + 1];
+      for (uint32_t k = start[i]; k < end; ++k) {
+        const uint32_t j = partner[k];
+        const Vec3 d = periodic ? per.wrap_delta(xi - pos[j]) : Vec3(xi - pos[j]);
+        const double rs = ri + radius[j];
+        const double dist2 = d.squaredNorm();
+        // Branch-free: whether a listed pair touches is a coin toss the branch predictor loses.
+        // Every entry is written at slot `used`, which only a touching one keeps.
+        const bool touches = dist2 < rs * rs;
+        if (touching[k] && !touches) {  // the pair separated: its springs relax (rare)
+          if constexpr (Law::kTangential) sliding[k] = Vec3::Zero();
+        }
+        touching[k] = touches;
+        reaction_on[rslot[k]] = touches;
+        PairLanes& L = C.lanes[used / kPairLanes];
+        const int l = used % kPairLanes;
+        C.particle[used] = static_cast<uint32_t>(i);
+        C.partner[used] = j;
+        C.pair[used] = k;
+        L.dx[l] = d[0], L.dy[l] = d[1], L.dz[l] = d[2], L.dist2[l] = dist2;
+        used += touches;
+        if (used == PairChunk::kContacts) {
+          my_contacts += used;
+          my_elastic = flush_pair_chunk<Law>(C, used, A, cp, kc, dt, my_elastic);
+          used = 0;
+        }
+      }
+    }
+    my_contacts += used;
+    my_elastic = flush_pair_chunk<Law>(C, used, A, cp, kc, dt, my_elastic);
+    contacts += my_contacts;
+    elastic += my_elastic;
+  }
+  pp_contacts_ = contacts;
+  return elastic;
+}
+
+template <class Law>
+double Simulation::pair_forces_scalar() {
+  const size_t n = particles_.size();
+  const size_t npairs = neighbors_.partner.size();
+  pair_force_.resize(npairs);
+  pair_torque_j_.resize(npairs);
+  pair_on_.resize(npairs);
   const ContactParams cp = params_.contact;
   const ContactConstants kc = contact_k_;
   const double dt = dt_;
@@ -221,6 +375,8 @@ double Simulation::pair_forces_as() {
   double* __restrict torsion = Law::torsion(cp) ? NL.torsion.data() : nullptr;
   Vec3* __restrict reaction = pair_force_.data();
   Vec3* __restrict reaction_torque = pair_torque_j_.data();
+  const uint32_t* __restrict rslot = NL.rslot.data();
+  uint8_t* __restrict reaction_on = pair_on_.data();
 
   const double* __restrict pair_cost = share_cost_.pair.data();
   auto cost_before = [pair_cost](size_t i) { return pair_cost[i]; };
@@ -242,6 +398,7 @@ double Simulation::pair_forces_as() {
         const Vec3 d = periodic ? per.wrap_delta(xi - pos[j]) : Vec3(xi - pos[j]);
         const double rs = ri + radius[j];
         const double dist2 = d.squaredNorm();
+        reaction_on[rslot[k]] = dist2 < rs * rs;
         if (dist2 >= rs * rs) {
           if (touching[k]) {  // the pair separated: its springs relax
             touching[k] = 0;
@@ -268,8 +425,8 @@ double Simulation::pair_forces_as() {
         touching[k] = 1;
         fi += r.force_i;
         ti += r.torque_i;
-        reaction[k] = r.force_i;
-        reaction_torque[k] = r.torque_partner;
+        reaction[rslot[k]] = r.force_i;
+        reaction_torque[rslot[k]] = r.torque_partner;
         ++contacts;
         elastic += r.elastic_energy;
       }
@@ -378,8 +535,7 @@ void Simulation::particle_pass(double kick_dt, bool cull) {
   const double* __restrict inertia = P.inertia.data();
   const uint8_t* __restrict fixed = P.fixed.data();
   const uint32_t* __restrict rstart = neighbors_.rstart.data();
-  const uint32_t* __restrict rpair = neighbors_.rpair.data();
-  const uint8_t* __restrict touching = neighbors_.touching.data();
+  const uint8_t* __restrict reaction_on = pair_on_.data();
   const Vec3* __restrict reaction = pair_force_.data();
   const Vec3* __restrict reaction_torque = pair_torque_j_.data();
   const double half = 0.5 * kick_dt;
@@ -396,8 +552,14 @@ void Simulation::particle_pass(double kick_dt, bool cull) {
       Vec3 t = torque[i];
       const uint32_t end = rstart[i + 1];
       for (uint32_t q = rstart[i]; q < end; ++q) {
-        const uint32_t k = rpair[q];
-        if (touching[k]) { f -= reaction[k]; t += reaction_torque[k]; }
+        // The pair loop left the reactions in reverse-index order (NeighborList::rslot): read in a
+        // row. Branch-free (whether a pair touches is a coin toss for the branch predictor): a pair
+        // that does not touch adds +0 to the force's difference and -0 to the torque's sum, which
+        // leave every value as it is, zeros and their signs included.
+        const bool on = reaction_on[q];
+        const Vec3 r = reaction[q], rt = reaction_torque[q];
+        f -= Vec3(on ? r[0] : 0.0, on ? r[1] : 0.0, on ? r[2] : 0.0);
+        t += Vec3(on ? rt[0] : -0.0, on ? rt[1] : -0.0, on ? rt[2] : -0.0);
       }
       const uint64_t candidates = cull ? wall_candidates_.mask(i) : every_wall;
       if (candidates != 0 || walls_past_lists || !wall_history_[i].empty())

@@ -9,6 +9,7 @@
 
 #include "boundaries.h"
 #include "contact_laws.h"
+#include "pair_lanes.h"
 #include "neighbor_list.h"
 #include "particles.h"
 #include "wall.h"
@@ -106,6 +107,10 @@ class Simulation {
   template <class Law>
   double pair_forces_as();
   template <class Law>
+  double pair_forces_lanes();   // laws without rolling and torsion: contacts evaluated lane-parallel
+  template <class Law>
+  double pair_forces_scalar();  // every law: one contact at a time
+  template <class Law>
   void particle_pass(double kick_dt, bool cull);
   void deliver_contacts();  // contact records to the walls that use them, debris to wearable walls
   void insert_particles();
@@ -147,9 +152,13 @@ class Simulation {
   bool forces_valid_ = false;
   std::vector<Vec3> wall_force_;
   std::vector<Vec3> wall_torque_;    // about the world origin, gathered with wall_force_
-  // Per-pair reactions of the last force evaluation (indexed like the neighbour list): the force on
-  // i (minus it on j) and the torque on j, gathered by j after the pair loop.
+  // Per-pair reactions of the last force evaluation, in the reverse index's order (slot
+  // NeighborList::rslot[k] of pair k): the force on i (minus it on j) and the torque on j, gathered
+  // by j after the pair loop.
   std::vector<Vec3> pair_force_, pair_torque_j_;
+  std::vector<uint8_t> pair_on_;  // whether the pair touched, in the same order
+  // Per-thread scratch of the lane-parallel pair loop (not state).
+  std::vector<PairChunk> pair_chunks_;
   // Per-thread scratch of the wall contacts (not state).
   struct WallScratch {
     std::vector<WallTouch> touches;

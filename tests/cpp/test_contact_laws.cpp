@@ -2,9 +2,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <random>
 
 #include "core/contact_laws.h"
 #include "core/contact_limits.h"
+#include "core/pair_lanes.h"
 #include "core/half_space_wall.h"
 #include "core/simulation.h"
 
@@ -192,4 +195,98 @@ TEST(ContactLimits, HertzCollisionTimeFallsAsTheImpactSpeedToTheMinusOneFifth) {
   EXPECT_EQ(p.collision_time(m, r), collision_time_at(p, m, r, p.hertz_reference_speed_m_s));
   EXPECT_EQ(contact_constants(p).e_star, hertz_effective_modulus(p));
   EXPECT_EQ(hertz_effective_modulus(p), 1e7 / (2 * (1 - 0.3 * 0.3)));
+}
+
+// The lane-parallel pair loop (core/pair_lanes.h) against the scalar law, bit for bit, on random
+// contacts: approaching and separating (the Hertz force's clamp), springs zero, in the plane,
+// tilted out of it and long enough to be capped (Coulomb), for each law shape the lanes serve.
+namespace {
+
+template <class Law>
+void expect_lanes_match_scalar(const ContactParams& cp, uint32_t seed) {
+  const ContactConstants kc = contact_constants(cp);
+  const double dt = 1e-5;
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), pos(0.0, 1.0);
+  auto bits = [](double x) { uint64_t b; std::memcpy(&b, &x, 8); return b; };
+  auto vec = [&](double s) { return Vec3(s * u(rng), s * u(rng), s * u(rng)); };
+  int capped = 0, clamped = 0, fresh = 0;
+  for (int round = 0; round < 400; ++round) {
+    PairLanes L;
+    struct Scalar { Vec3 spring; ContactResult r; } expect[kPairLanes];
+    for (int l = 0; l < kPairLanes; ++l) {
+      const double ri = 0.004 + 0.02 * pos(rng), rj = 0.004 + 0.02 * pos(rng);
+      const double mi = 2500.0 * 4.18879 * ri * ri * ri, mj = 2500.0 * 4.18879 * rj * rj * rj;
+      const double rs = ri + rj;
+      Vec3 d = vec(1.0).normalized() * (rs * (1.0 - std::pow(10.0, -1.3 - 5.0 * pos(rng))));  // overlaps 5e-8 to 5e-2 rs
+      const Vec3 dv = vec(std::pow(10.0, -3.0 + 3.0 * pos(rng))), wi = vec(50.0 * pos(rng)), wj = vec(50.0 * pos(rng));
+      const int kind = l % 4;
+      const Vec3 n0 = d.normalized();
+      Vec3 spring = kind == 0 ? Vec3::Zero() : vec(std::pow(10.0, -7.0 + 4.0 * pos(rng)));
+      if (kind == 1) spring -= spring.dot(n0) * n0;  // in the plane
+      fresh += kind == 0;
+      L.dx[l] = d[0], L.dy[l] = d[1], L.dz[l] = d[2], L.dist2[l] = d.squaredNorm();
+      L.ri[l] = ri, L.rj[l] = rj, L.mi[l] = mi, L.mj[l] = mj;
+      L.dvx[l] = dv[0], L.dvy[l] = dv[1], L.dvz[l] = dv[2];
+      L.wix[l] = wi[0], L.wiy[l] = wi[1], L.wiz[l] = wi[2];
+      L.wjx[l] = wj[0], L.wjy[l] = wj[1], L.wjz[l] = wj[2];
+      L.sx[l] = spring[0], L.sy[l] = spring[1], L.sz[l] = spring[2];
+      // The scalar loop's geometry (Simulation::pair_forces_scalar), then the law.
+      const double dist = std::sqrt(L.dist2[l]);
+      ContactGeometry g;
+      g.normal = (1.0 / dist) * d;
+      g.overlap = rs - dist;
+      g.arm_i = ri - 0.5 * g.overlap;
+      g.arm_partner = rj - 0.5 * g.overlap;
+      g.rel_velocity = dv - (g.arm_i * wi + g.arm_partner * wj).cross(g.normal);
+      g.rel_omega = wi - wj;
+      g.eff_mass = mi * mj / (mi + mj);
+      g.eff_radius = ri * rj / rs;
+      expect[l].spring = spring;
+      expect[l].r = evaluate_contact_as<Law>(cp, kc, g, dt, SpringRef{&expect[l].spring, nullptr, nullptr});
+      const double fn = expect[l].r.normal_force;
+      clamped += fn == 0.0;
+      if (Law::kTangential) capped += (expect[l].r.force_i - (expect[l].r.force_i.dot(g.normal)) * g.normal).norm() >= 0.999999 * cp.sliding_friction * fn && fn > 0.0;
+    }
+    evaluate_pair_lanes<Law>(cp, kc, dt, L);
+    for (int l = 0; l < kPairLanes; ++l) {
+      const ContactResult& r = expect[l].r;
+      const double got[] = {L.fx[l], L.fy[l], L.fz[l], L.tix[l], L.tiy[l], L.tiz[l], L.tpx[l], L.tpy[l], L.tpz[l],
+                            L.elastic[l], L.sx[l], L.sy[l], L.sz[l]};
+      const Vec3 s = Law::kTangential ? expect[l].spring : Vec3(L.sx[l], L.sy[l], L.sz[l]);
+      const double want[] = {r.force_i[0], r.force_i[1], r.force_i[2], r.torque_i[0], r.torque_i[1], r.torque_i[2],
+                             r.torque_partner[0], r.torque_partner[1], r.torque_partner[2], r.elastic_energy,
+                             s[0], s[1], s[2]};
+      for (int c = 0; c < 13; ++c)
+        ASSERT_EQ(bits(got[c]), bits(want[c])) << "round " << round << " lane " << l << " component " << c << ": "
+                                               << got[c] << " vs " << want[c];
+    }
+  }
+  // The cases the selects stand for were all met.
+  EXPECT_GT(fresh, 100);
+  EXPECT_GT(clamped, 10);
+  if (Law::kTangential) {
+    EXPECT_GT(capped, 100);
+  }
+}
+
+}  // namespace
+
+TEST(PairLanes, SameBitsAsTheScalarLaw) {
+  ContactParams hm;
+  hm.normal_model = NormalModel::HertzMindlin;
+  hm.youngs_modulus_pa = 5e7;
+  hm.restitution = 0.3;
+  hm.sliding_friction = 0.25;
+  expect_lanes_match_scalar<FixedLaw<true, false, true, false, false>>(hm, 1);
+  expect_lanes_match_scalar<FixedLaw<true, false, false, false, false>>(hm, 2);
+  ContactParams lin;
+  lin.collision_time_s = 1e-4;
+  lin.restitution = 0.5;
+  lin.sliding_friction = 0.5;
+  expect_lanes_match_scalar<FixedLaw<false, true, true, false, false>>(lin, 3);
+  expect_lanes_match_scalar<FixedLaw<false, true, false, false, false>>(lin, 4);
+  lin.linear_scaling = LinearScaling::Reference;
+  lin.reference_mass_kg = 1e-3;
+  expect_lanes_match_scalar<FixedLaw<false, false, true, false, false>>(lin, 5);
 }
