@@ -218,3 +218,18 @@ def test_a_sweep_whose_runs_only_stop_at_their_guards_succeeds(tmp_path):
     assert main(["sweep", str(p), "--out", str(out), "--scheduler", "synchronous"]) == 0
     status = json.loads((out / "sweep_status.json").read_text())
     assert {s["label"]: s["status"] for s in status} == {"acceleration=2": "done", "unstable": "stopped"}
+
+
+SHIPPED_SWEEPS = sorted((Path(__file__).resolve().parents[2] / "meshes").rglob("*.sweep.toml"))
+
+
+@pytest.mark.parametrize("sweep_file", SHIPPED_SWEEPS, ids=lambda p: p.name)
+def test_every_shipped_sweep_file_validates_through_the_installed_command(sweep_file, tmp_path):
+    # The sweep files the docs' tables come from: each validates with every run's scene (as
+    # `tetwear sweep --dry-run` does before running anything) and lists its runs.
+    tetwear = Path(__file__).resolve().parents[2] / ".venv" / "bin" / "tetwear"
+    p = subprocess.run([str(tetwear), "sweep", str(sweep_file), "--out", str(tmp_path / "out"), "--dry-run"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert ", to run)" in p.stdout and " runs of " in p.stdout.splitlines()[-1]
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("stats.csv"))
