@@ -24,9 +24,21 @@ constexpr double kPairParticleCost = 2.0, kPairEntryCost = 1.0, kPairContactCost
 constexpr double kPassParticleCost = 1.0, kPassEntryCost = 1.0, kPassContactCost = 1.0, kWallListedCost = 32.0;
 
 // Half a velocity-Verlet kick (Allen & Tildesley 1987, eq. 3.19): over half_dt = dt / 2.
-inline void half_kick(Vec3& v, Vec3& w, const Vec3& f, const Vec3& t, double mass, double inertia, double half_dt) {
-  v += (half_dt / mass) * f;
-  w += (half_dt / inertia) * t;
+// The half kick's factors half_dt / m and half_dt / I of particles [first, last), in a loop of
+// their own: it runs as vector divisions, where the kick's loop would wait on two scalar divisions
+// per particle. The same divisions, so the same bits.
+inline void kick_factors(const double* __restrict mass, const double* __restrict inertia, double half_dt,
+                         size_t first, size_t last, double* __restrict lin, double* __restrict ang) {
+#pragma omp simd
+  for (size_t i = first; i < last; ++i) {
+    lin[i] = half_dt / mass[i];
+    ang[i] = half_dt / inertia[i];
+  }
+}
+
+inline void half_kick(Vec3& v, Vec3& w, const Vec3& f, const Vec3& t, double lin, double ang) {
+  v += lin * f;  // (half_dt / m) f
+  w += ang * t;  // (half_dt / I) t
 }
 
 }  // namespace
@@ -539,6 +551,10 @@ void Simulation::particle_pass(double kick_dt, bool cull) {
   const Vec3* __restrict reaction = pair_force_.data();
   const Vec3* __restrict reaction_torque = pair_torque_j_.data();
   const double half = 0.5 * kick_dt;
+  kick_lin_.resize(n);
+  kick_ang_.resize(n);
+  double* __restrict kick_lin = kick_lin_.data();
+  double* __restrict kick_ang = kick_ang_.data();
   // The threads' records, concatenated in thread order, stay in particle order.
   const double* __restrict pass_cost = share_cost_.pass.data();
   auto cost_before = [pass_cost](size_t i) { return pass_cost[i]; };
@@ -547,6 +563,7 @@ void Simulation::particle_pass(double kick_dt, bool cull) {
     const int part = omp_get_thread_num(), parts = omp_get_num_threads();
     WallScratch& s = wall_scratch_[part];
     const size_t first = share_begin(n, part, parts, cost_before), last = share_begin(n, part + 1, parts, cost_before);
+    if (half > 0.0) kick_factors(mass, inertia, half, first, last, kick_lin, kick_ang);
     for (size_t i = first; i < last; ++i) {
       Vec3 f = force[i];
       Vec3 t = torque[i];
@@ -566,7 +583,7 @@ void Simulation::particle_pass(double kick_dt, bool cull) {
         wall_contacts_of<Law>(i, candidates, cp, contact_k_, f, t, s);
       force[i] = f;
       torque[i] = t;
-      if (half > 0.0 && !fixed[i]) half_kick(vel[i], omega[i], f, t, mass[i], inertia[i], half);
+      if (half > 0.0 && !fixed[i]) half_kick(vel[i], omega[i], f, t, kick_lin[i], kick_ang[i]);
     }
   }
 }
@@ -691,20 +708,30 @@ void Simulation::step() {
   const Vec3* __restrict ref_walls =
       params_.wall_candidates && !walls_.empty() ? wall_candidates_.reference_positions(n) : nullptr;
   double list2 = 0.0, walls2 = 0.0;
-#pragma omp parallel for schedule(static) reduction(max : list2) reduction(max : walls2)
-  for (size_t i = 0; i < n; ++i) {
-    if (!fixed[i]) {
-      half_kick(v[i], w[i], f[i], t[i], mass[i], inertia[i], 0.5 * dt);
-      x[i] += dt * v[i];
-      if (wrap) per.wrap_position(x[i]);
-    }
-    if (ref_list) {
-      const double d2 = (wrap ? per.wrap_delta(x[i] - ref_list[i]) : Vec3(x[i] - ref_list[i])).squaredNorm();
-      if (d2 > list2) list2 = d2;
-    }
-    if (ref_walls) {
-      const double d2 = (wrap ? per.wrap_delta(x[i] - ref_walls[i]) : Vec3(x[i] - ref_walls[i])).squaredNorm();
-      if (d2 > walls2) walls2 = d2;
+  kick_lin_.resize(n);
+  kick_ang_.resize(n);
+  double* __restrict kick_lin = kick_lin_.data();
+  double* __restrict kick_ang = kick_ang_.data();
+#pragma omp parallel reduction(max : list2) reduction(max : walls2)
+  {
+    // Each thread kicks the particles it made the factors of (the same static share).
+    const int part = omp_get_thread_num(), parts = omp_get_num_threads();
+    const size_t first = n * part / parts, last = n * (part + 1) / parts;
+    kick_factors(mass, inertia, 0.5 * dt, first, last, kick_lin, kick_ang);
+    for (size_t i = first; i < last; ++i) {
+      if (!fixed[i]) {
+        half_kick(v[i], w[i], f[i], t[i], kick_lin[i], kick_ang[i]);
+        x[i] += dt * v[i];
+        if (wrap) per.wrap_position(x[i]);
+      }
+      if (ref_list) {
+        const double d2 = (wrap ? per.wrap_delta(x[i] - ref_list[i]) : Vec3(x[i] - ref_list[i])).squaredNorm();
+        if (d2 > list2) list2 = d2;
+      }
+      if (ref_walls) {
+        const double d2 = (wrap ? per.wrap_delta(x[i] - ref_walls[i]) : Vec3(x[i] - ref_walls[i])).squaredNorm();
+        if (d2 > walls2) walls2 = d2;
+      }
     }
   }
   const Moves moves{list2, walls2};

@@ -157,6 +157,7 @@ class Simulation {
   // by j after the pair loop.
   std::vector<Vec3> pair_force_, pair_torque_j_;
   std::vector<uint8_t> pair_on_;  // whether the pair touched, in the same order
+  std::vector<double> kick_lin_, kick_ang_;  // per particle, half_dt / m and half_dt / I (not state)
   // Per-thread scratch of the lane-parallel pair loop (not state).
   std::vector<PairChunk> pair_chunks_;
   // Per-thread scratch of the wall contacts (not state).
