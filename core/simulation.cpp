@@ -23,7 +23,6 @@ namespace {
 constexpr double kPairParticleCost = 2.0, kPairEntryCost = 1.0, kPairContactCost = 10.0;
 constexpr double kPassParticleCost = 1.0, kPassEntryCost = 1.0, kPassContactCost = 1.0, kWallListedCost = 32.0;
 
-// Half a velocity-Verlet kick (Allen & Tildesley 1987, eq. 3.19): over half_dt = dt / 2.
 // The half kick's factors half_dt / m and half_dt / I of particles [first, last), in a loop of
 // their own: it runs as vector divisions, where the kick's loop would wait on two scalar divisions
 // per particle. The same divisions, so the same bits.
@@ -36,6 +35,7 @@ inline void kick_factors(const double* __restrict mass, const double* __restrict
   }
 }
 
+// Half a velocity-Verlet kick (Allen & Tildesley 1987, eq. 3.19): over half_dt = dt / 2.
 inline void half_kick(Vec3& v, Vec3& w, const Vec3& f, const Vec3& t, double lin, double ang) {
   v += lin * f;  // (half_dt / m) f
   w += ang * t;  // (half_dt / I) t
