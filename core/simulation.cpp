@@ -201,12 +201,6 @@ double Simulation::pair_forces() {
   return elastic;
 }
 
-template <class Law>
-double Simulation::pair_forces_as() {
-  if constexpr (Law::kRolling || Law::kTorsion) return pair_forces_scalar<Law>();
-  else return pair_forces_lanes<Law>();
-}
-
 // Evaluates the used contacts of a chunk and adds their results in the order they were laid out:
 // to the forces and torques of their particles, to the pair reactions and springs, and to the
 // running elastic energy, which it returns.
@@ -221,6 +215,8 @@ struct PairArrays {
   Vec3* __restrict reaction;
   Vec3* __restrict reaction_torque;
   Vec3* __restrict sliding;
+  Vec3* __restrict rolling;
+  double* __restrict torsion;
   const uint32_t* __restrict rslot;
 };
 
@@ -241,6 +237,8 @@ template <class Law>
     L.wix[l] = A.omega[i][0], L.wiy[l] = A.omega[i][1], L.wiz[l] = A.omega[i][2];
     L.wjx[l] = A.omega[j][0], L.wjy[l] = A.omega[j][1], L.wjz[l] = A.omega[j][2];
     if constexpr (Law::kTangential) L.sx[l] = A.sliding[k][0], L.sy[l] = A.sliding[k][1], L.sz[l] = A.sliding[k][2];
+    if constexpr (Law::kRolling) L.rx[l] = A.rolling[k][0], L.ry[l] = A.rolling[k][1], L.rz[l] = A.rolling[k][2];
+    if constexpr (Law::kTorsion) L.to[l] = A.torsion[k];
   }
   const int groups = (used + kPairLanes - 1) / kPairLanes;
   for (int l = used; l < groups * kPairLanes; ++l) C.lanes[l / kPairLanes].pad(l % kPairLanes);
@@ -255,6 +253,8 @@ template <class Law>
     A.reaction[q] = f;
     A.reaction_torque[q] = Vec3(L.tpx[l], L.tpy[l], L.tpz[l]);
     if constexpr (Law::kTangential) A.sliding[k] = Vec3(L.sx[l], L.sy[l], L.sz[l]);
+    if constexpr (Law::kRolling) A.rolling[k] = Vec3(L.rx[l], L.ry[l], L.rz[l]);
+    if constexpr (Law::kTorsion) A.torsion[k] = L.to[l];
     elastic += L.elastic[l];
   }
   return elastic;
@@ -263,9 +263,10 @@ template <class Law>
 // The pair loop in two passes over a thread's share: the first runs the list, relaxes the springs of
 // pairs that separated and lays out the touching ones, kPairLanes to a group (PairLanes); each full
 // chunk of groups is evaluated lane-parallel (evaluate_pair_lanes) and its results are added in the
-// order the first pass met the contacts, so every sum is the scalar loop's, bit for bit.
+// order the first pass met the contacts, so every sum is what one contact at a time would give
+// (evaluate_contact_as in list order), bit for bit.
 template <class Law>
-double Simulation::pair_forces_lanes() {
+double Simulation::pair_forces_as() {
   const size_t n = particles_.size();
   const size_t npairs = neighbors_.partner.size();
   pair_force_.resize(npairs);
@@ -290,7 +291,10 @@ double Simulation::pair_forces_lanes() {
   const uint32_t* __restrict start = NL.start.data();
   const uint32_t* __restrict partner = NL.partner.data();
   uint8_t* __restrict touching = NL.touching.data();
+  // A law's spring column exists exactly when the law has that spring (NeighborList::set_springs).
   Vec3* __restrict sliding = Law::kTangential ? NL.sliding.data() : nullptr;
+  Vec3* __restrict rolling = Law::kRolling ? NL.rolling.data() : nullptr;
+  double* __restrict torsion = Law::kTorsion ? NL.torsion.data() : nullptr;
   Vec3* __restrict reaction = pair_force_.data();
   Vec3* __restrict reaction_torque = pair_torque_j_.data();
 
@@ -299,7 +303,7 @@ double Simulation::pair_forces_lanes() {
   if (pair_chunks_.size() < static_cast<size_t>(params_.threads)) pair_chunks_.resize(params_.threads);
   const uint32_t* __restrict rslot = NL.rslot.data();
   uint8_t* __restrict reaction_on = pair_on_.data();
-  const PairArrays A{vel, omega, radius, mass, force, torque, reaction, reaction_torque, sliding, rslot};
+  const PairArrays A{vel, omega, radius, mass, force, torque, reaction, reaction_torque, sliding, rolling, torsion, rslot};
 
   size_t contacts = 0;
   double elastic = 0.0;
@@ -327,6 +331,8 @@ double Simulation::pair_forces_lanes() {
         const bool touches = dist2 < rs * rs;
         if (touching[k] && !touches) {  // the pair separated: its springs relax (rare)
           if constexpr (Law::kTangential) sliding[k] = Vec3::Zero();
+          if constexpr (Law::kRolling) rolling[k] = Vec3::Zero();
+          if constexpr (Law::kTorsion) torsion[k] = 0.0;
         }
         touching[k] = touches;
         reaction_on[rslot[k]] = touches;
@@ -348,103 +354,6 @@ double Simulation::pair_forces_lanes() {
     my_elastic = flush_pair_chunk<Law>(C, used, A, cp, kc, dt, my_elastic);
     contacts += my_contacts;
     elastic += my_elastic;
-  }
-  pp_contacts_ = contacts;
-  return elastic;
-}
-
-template <class Law>
-double Simulation::pair_forces_scalar() {
-  const size_t n = particles_.size();
-  const size_t npairs = neighbors_.partner.size();
-  pair_force_.resize(npairs);
-  pair_torque_j_.resize(npairs);
-  pair_on_.resize(npairs);
-  const ContactParams cp = params_.contact;
-  const ContactConstants kc = contact_k_;
-  const double dt = dt_;
-  const Vec3 gravity = params_.gravity;
-  const PeriodicAxes per = periodic_;
-  const bool periodic = per.any();
-  // The reduced radius (a division) enters only Hertz-Mindlin and the rolling and torsion laws.
-  const bool needs_eff_radius = Law::hertz(cp) || Law::rolling(cp) || Law::torsion(cp);
-
-  Particles& P = particles_;
-  const Vec3* __restrict pos = P.position.data();
-  const Vec3* __restrict vel = P.velocity.data();
-  const Vec3* __restrict omega = P.omega.data();
-  const double* __restrict radius = P.radius.data();
-  const double* __restrict mass = P.mass.data();
-  Vec3* __restrict force = P.force.data();
-  Vec3* __restrict torque = P.torque.data();
-  NeighborList& NL = neighbors_;
-  const uint32_t* __restrict start = NL.start.data();
-  const uint32_t* __restrict partner = NL.partner.data();
-  uint8_t* __restrict touching = NL.touching.data();
-  // A law's spring column exists exactly when the law has that spring (NeighborList::set_springs).
-  Vec3* __restrict sliding = Law::tangential(cp) ? NL.sliding.data() : nullptr;
-  Vec3* __restrict rolling = Law::rolling(cp) ? NL.rolling.data() : nullptr;
-  double* __restrict torsion = Law::torsion(cp) ? NL.torsion.data() : nullptr;
-  Vec3* __restrict reaction = pair_force_.data();
-  Vec3* __restrict reaction_torque = pair_torque_j_.data();
-  const uint32_t* __restrict rslot = NL.rslot.data();
-  uint8_t* __restrict reaction_on = pair_on_.data();
-
-  const double* __restrict pair_cost = share_cost_.pair.data();
-  auto cost_before = [pair_cost](size_t i) { return pair_cost[i]; };
-
-  size_t contacts = 0;
-  double elastic = 0.0;
-#pragma omp parallel num_threads(params_.threads) reduction(+ : contacts) reduction(+ : elastic)
-  {
-    const int part = omp_get_thread_num(), parts = omp_get_num_threads();
-    const size_t first = share_begin(n, part, parts, cost_before), last = share_begin(n, part + 1, parts, cost_before);
-    for (size_t i = first; i < last; ++i) {
-      const Vec3 xi = pos[i];
-      const double ri = radius[i];
-      Vec3 fi = mass[i] * gravity;
-      Vec3 ti = Vec3::Zero();
-      const uint32_t end = start[i + 1];
-      for (uint32_t k = start[i]; k < end; ++k) {
-        const uint32_t j = partner[k];
-        const Vec3 d = periodic ? per.wrap_delta(xi - pos[j]) : Vec3(xi - pos[j]);
-        const double rs = ri + radius[j];
-        const double dist2 = d.squaredNorm();
-        reaction_on[rslot[k]] = dist2 < rs * rs;
-        if (dist2 >= rs * rs) {
-          if (touching[k]) {  // the pair separated: its springs relax
-            touching[k] = 0;
-            if (Law::tangential(cp)) sliding[k] = Vec3::Zero();
-            if (Law::rolling(cp)) rolling[k] = Vec3::Zero();
-            if (Law::torsion(cp)) torsion[k] = 0.0;
-          }
-          continue;
-        }
-        const double dist = std::sqrt(dist2);
-        ContactGeometry g;
-        g.normal = (1.0 / dist) * d;
-        g.overlap = rs - dist;
-        g.arm_i = ri - 0.5 * g.overlap;
-        g.arm_partner = radius[j] - 0.5 * g.overlap;
-        // v_i + w_i x (-arm_i n) - v_j - w_j x (arm_j n)
-        g.rel_velocity = vel[i] - vel[j] - (g.arm_i * omega[i] + g.arm_partner * omega[j]).cross(g.normal);
-        g.rel_omega = omega[i] - omega[j];
-        g.eff_mass = mass[i] * mass[j] / (mass[i] + mass[j]);
-        g.eff_radius = needs_eff_radius ? ri * radius[j] / rs : 0.0;
-        const SpringRef springs{Law::tangential(cp) ? sliding + k : nullptr, Law::rolling(cp) ? rolling + k : nullptr,
-                                Law::torsion(cp) ? torsion + k : nullptr};
-        const ContactResult r = evaluate_contact_as<Law>(cp, kc, g, dt, springs);
-        touching[k] = 1;
-        fi += r.force_i;
-        ti += r.torque_i;
-        reaction[rslot[k]] = r.force_i;
-        reaction_torque[rslot[k]] = r.torque_partner;
-        ++contacts;
-        elastic += r.elastic_energy;
-      }
-      force[i] = fi;
-      torque[i] = ti;
-    }
   }
   pp_contacts_ = contacts;
   return elastic;

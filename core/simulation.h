@@ -107,10 +107,6 @@ class Simulation {
   template <class Law>
   double pair_forces_as();
   template <class Law>
-  double pair_forces_lanes();   // laws without rolling and torsion: contacts evaluated lane-parallel
-  template <class Law>
-  double pair_forces_scalar();  // every law: one contact at a time
-  template <class Law>
   void particle_pass(double kick_dt, bool cull);
   void deliver_contacts();  // contact records to the walls that use them, debris to wearable walls
   void insert_particles();

@@ -199,7 +199,8 @@ TEST(ContactLimits, HertzCollisionTimeFallsAsTheImpactSpeedToTheMinusOneFifth) {
 
 // The lane-parallel pair loop (core/pair_lanes.h) against the scalar law, bit for bit, on random
 // contacts: approaching and separating (the Hertz force's clamp), springs zero, in the plane,
-// tilted out of it and long enough to be capped (Coulomb), for each law shape the lanes serve.
+// tilted out of it and long enough to be capped (Coulomb), for law shapes with and without
+// sliding, rolling and torsion springs.
 namespace {
 
 template <class Law>
@@ -213,7 +214,7 @@ void expect_lanes_match_scalar(const ContactParams& cp, uint32_t seed) {
   int capped = 0, clamped = 0, fresh = 0;
   for (int round = 0; round < 400; ++round) {
     PairLanes L;
-    struct Scalar { Vec3 spring; ContactResult r; } expect[kPairLanes];
+    struct Scalar { Vec3 spring, roll; double twist; ContactResult r; } expect[kPairLanes];
     for (int l = 0; l < kPairLanes; ++l) {
       const double ri = 0.004 + 0.02 * pos(rng), rj = 0.004 + 0.02 * pos(rng);
       const double mi = 2500.0 * 4.18879 * ri * ri * ri, mj = 2500.0 * 4.18879 * rj * rj * rj;
@@ -224,6 +225,9 @@ void expect_lanes_match_scalar(const ContactParams& cp, uint32_t seed) {
       const Vec3 n0 = d.normalized();
       Vec3 spring = kind == 0 ? Vec3::Zero() : vec(std::pow(10.0, -7.0 + 4.0 * pos(rng)));
       if (kind == 1) spring -= spring.dot(n0) * n0;  // in the plane
+      Vec3 roll = kind == 0 ? Vec3::Zero() : vec(std::pow(10.0, -7.0 + 4.0 * pos(rng)));
+      if (kind == 2) roll -= roll.dot(n0) * n0;
+      double twist = kind == 0 ? 0.0 : std::pow(10.0, -7.0 + 4.0 * pos(rng)) * u(rng);
       fresh += kind == 0;
       L.dx[l] = d[0], L.dy[l] = d[1], L.dz[l] = d[2], L.dist2[l] = d.squaredNorm();
       L.ri[l] = ri, L.rj[l] = rj, L.mi[l] = mi, L.mj[l] = mj;
@@ -231,6 +235,8 @@ void expect_lanes_match_scalar(const ContactParams& cp, uint32_t seed) {
       L.wix[l] = wi[0], L.wiy[l] = wi[1], L.wiz[l] = wi[2];
       L.wjx[l] = wj[0], L.wjy[l] = wj[1], L.wjz[l] = wj[2];
       L.sx[l] = spring[0], L.sy[l] = spring[1], L.sz[l] = spring[2];
+      L.rx[l] = roll[0], L.ry[l] = roll[1], L.rz[l] = roll[2];
+      L.to[l] = twist;
       // The scalar loop's geometry (Simulation::pair_forces_scalar), then the law.
       const double dist = std::sqrt(L.dist2[l]);
       ContactGeometry g;
@@ -243,7 +249,10 @@ void expect_lanes_match_scalar(const ContactParams& cp, uint32_t seed) {
       g.eff_mass = mi * mj / (mi + mj);
       g.eff_radius = ri * rj / rs;
       expect[l].spring = spring;
-      expect[l].r = evaluate_contact_as<Law>(cp, kc, g, dt, SpringRef{&expect[l].spring, nullptr, nullptr});
+      expect[l].roll = roll;
+      expect[l].twist = twist;
+      expect[l].r = evaluate_contact_as<Law>(cp, kc, g, dt,
+                                             SpringRef{&expect[l].spring, &expect[l].roll, &expect[l].twist});
       const double fn = expect[l].r.normal_force;
       clamped += fn == 0.0;
       if (Law::kTangential) capped += (expect[l].r.force_i - (expect[l].r.force_i.dot(g.normal)) * g.normal).norm() >= 0.999999 * cp.sliding_friction * fn && fn > 0.0;
@@ -252,12 +261,13 @@ void expect_lanes_match_scalar(const ContactParams& cp, uint32_t seed) {
     for (int l = 0; l < kPairLanes; ++l) {
       const ContactResult& r = expect[l].r;
       const double got[] = {L.fx[l], L.fy[l], L.fz[l], L.tix[l], L.tiy[l], L.tiz[l], L.tpx[l], L.tpy[l], L.tpz[l],
-                            L.elastic[l], L.sx[l], L.sy[l], L.sz[l]};
-      const Vec3 s = Law::kTangential ? expect[l].spring : Vec3(L.sx[l], L.sy[l], L.sz[l]);
+                            L.elastic[l], L.sx[l], L.sy[l], L.sz[l], L.rx[l], L.ry[l], L.rz[l], L.to[l]};
+      // A spring the law does not have is left as it was, in both.
+      const Vec3 s = expect[l].spring, q = expect[l].roll;
       const double want[] = {r.force_i[0], r.force_i[1], r.force_i[2], r.torque_i[0], r.torque_i[1], r.torque_i[2],
                              r.torque_partner[0], r.torque_partner[1], r.torque_partner[2], r.elastic_energy,
-                             s[0], s[1], s[2]};
-      for (int c = 0; c < 13; ++c)
+                             s[0], s[1], s[2], q[0], q[1], q[2], expect[l].twist};
+      for (int c = 0; c < 17; ++c)
         ASSERT_EQ(bits(got[c]), bits(want[c])) << "round " << round << " lane " << l << " component " << c << ": "
                                                << got[c] << " vs " << want[c];
     }
@@ -280,6 +290,11 @@ TEST(PairLanes, SameBitsAsTheScalarLaw) {
   hm.sliding_friction = 0.25;
   expect_lanes_match_scalar<FixedLaw<true, false, true, false, false>>(hm, 1);
   expect_lanes_match_scalar<FixedLaw<true, false, false, false, false>>(hm, 2);
+  hm.rolling_friction = 0.1;
+  hm.torsion_friction = 0.05;
+  expect_lanes_match_scalar<FixedLaw<true, false, true, true, true>>(hm, 6);
+  expect_lanes_match_scalar<FixedLaw<true, false, false, true, false>>(hm, 7);
+  expect_lanes_match_scalar<FixedLaw<true, false, true, false, true>>(hm, 8);
   ContactParams lin;
   lin.collision_time_s = 1e-4;
   lin.restitution = 0.5;
@@ -289,4 +304,9 @@ TEST(PairLanes, SameBitsAsTheScalarLaw) {
   lin.linear_scaling = LinearScaling::Reference;
   lin.reference_mass_kg = 1e-3;
   expect_lanes_match_scalar<FixedLaw<false, false, true, false, false>>(lin, 5);
+  lin.rolling_friction = 0.4;  // as the vibrating screen's scenes
+  lin.torsion_friction = 0.1;
+  expect_lanes_match_scalar<FixedLaw<false, false, true, true, true>>(lin, 9);
+  lin.linear_scaling = LinearScaling::PerContact;
+  expect_lanes_match_scalar<FixedLaw<false, true, true, true, true>>(lin, 10);
 }
