@@ -113,6 +113,7 @@ template <class Law>
     const double wx = arm_i * L.wix[l] + arm_p * L.wjx[l];
     const double wy = arm_i * L.wiy[l] + arm_p * L.wjy[l];
     const double wz = arm_i * L.wiz[l] + arm_p * L.wjz[l];
+    // v_i + w_i x (-arm_i n) - v_j - w_j x (arm_j n) = (v_i - v_j) - (arm_i w_i + arm_j w_j) x n
     const double rvx = L.dvx[l] - (wy * nz - wz * ny);
     const double rvy = L.dvy[l] - (wz * nx - wx * nz);
     const double rvz = L.dvz[l] - (wx * ny - wy * nx);

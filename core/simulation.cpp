@@ -201,9 +201,6 @@ double Simulation::pair_forces() {
   return elastic;
 }
 
-// Evaluates the used contacts of a chunk and adds their results in the order they were laid out:
-// to the forces and torques of their particles, to the pair reactions and springs, and to the
-// running elastic energy, which it returns.
 // What a chunk's contacts read and write besides their layout.
 struct PairArrays {
   const Vec3* __restrict vel;
@@ -328,7 +325,7 @@ double Simulation::pair_forces_as() {
         const double dist2 = d.squaredNorm();
         // Branch-free: whether a listed pair touches is a coin toss the branch predictor loses.
         // Every entry is written at slot `used`, which only a touching one keeps.
-        const bool touches = dist2 < rs * rs;
+        const bool touches = !(dist2 >= rs * rs);  // a NaN distance touches, and its NaN shows in the forces
         if (touching[k] && !touches) {  // the pair separated: its springs relax (rare)
           if constexpr (Law::kTangential) sliding[k] = Vec3::Zero();
           if constexpr (Law::kRolling) rolling[k] = Vec3::Zero();
