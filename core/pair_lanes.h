@@ -1,8 +1,9 @@
 #pragma once
-// Sphere-sphere contacts evaluated kPairLanes at a time (the engine's hot path). The contacts' inputs are laid out one array per component, and the loop
-// over lanes runs every operation of evaluate_contact_as (contact_laws_impl.h) on all lanes at once:
-// the compiler turns it into vector instructions (vsqrtpd, vdivpd), which the scalar loop, one
-// contact at a time, cannot use. Branches become selects of values computed on both sides.
+// Sphere-sphere contacts evaluated kPairLanes at a time (the engine's hot path). The contacts'
+// inputs are laid out one array per component, and the loop over lanes runs every operation of
+// evaluate_contact_as (contact_laws_impl.h) on all lanes at once: the compiler turns it into vector
+// instructions (vsqrtpd, vdivpd), which a loop over one contact at a time cannot use. Branches
+// become selects of values computed on both sides.
 //
 // Bit for bit the scalar law: every lane runs the same IEEE operations in the same order (the
 // build never contracts into FMA, and a vector sqrt or division is exact like the scalar one; Eigen's
@@ -18,7 +19,7 @@ namespace tw {
 inline constexpr int kPairLanes = 8;
 
 struct PairLanes {
-  // Inputs. d = x_i - x_j (periodic image), |d|^2 < (r_i + r_j)^2 on every used lane.
+  // Inputs. d = x_i - x_j (periodic image); on every used lane the pair touches, |d|^2 < (r_i + r_j)^2.
   alignas(64) double dx[kPairLanes], dy[kPairLanes], dz[kPairLanes], dist2[kPairLanes];
   alignas(64) double ri[kPairLanes], rj[kPairLanes], mi[kPairLanes], mj[kPairLanes];
   alignas(64) double dvx[kPairLanes], dvy[kPairLanes], dvz[kPairLanes];  // v_i - v_j
