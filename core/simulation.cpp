@@ -19,7 +19,8 @@ namespace {
 // triangle-mesh floor (docs/performance.md). Pair loop: a particle's own work 2, an entry 1, an
 // entry in contact (the Hertz-Mindlin kernel with its history) 10 more. Particle pass: a particle
 // (its loads, stores and kick) 1, a reverse entry 1, one in contact (its reaction's loads) 1 more,
-// a particle with a wall on its list (a wall query, usually one contact) 32.
+// a particle with a wall on its list (a wall query, usually one contact) 32. (With the contacts
+// in lanes a contact costs about 2.5 entries; shares cut at 2.5 and at 10 measured the same.)
 constexpr double kPairParticleCost = 2.0, kPairEntryCost = 1.0, kPairContactCost = 10.0;
 constexpr double kPassParticleCost = 1.0, kPassEntryCost = 1.0, kPassContactCost = 1.0, kWallListedCost = 32.0;
 
@@ -469,6 +470,8 @@ void Simulation::particle_pass(double kick_dt, bool cull) {
     const int part = omp_get_thread_num(), parts = omp_get_num_threads();
     WallScratch& s = wall_scratch_[part];
     const size_t first = share_begin(n, part, parts, cost_before), last = share_begin(n, part + 1, parts, cost_before);
+    // Made again after the drift's: particles may have been deleted since, and keeping the drift's
+    // with a validity rule gained under 1% (measured), not worth the state.
     if (half > 0.0) kick_factors(mass, inertia, half, first, last, kick_lin, kick_ang);
     for (size_t i = first; i < last; ++i) {
       Vec3 f = force[i];

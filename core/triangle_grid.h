@@ -377,7 +377,7 @@ class TriangleGrid::Found {
     } else {
       // Past kLinear triangles (the large balls of collapse mode's validity checks find 30-100) a
       // linear search costs n^2 / 2 compares a query: look the id up in a hash set instead.
-      if (n_ == kLinear) rehash();
+      if (table_.empty()) rehash();
       if (!hash_insert(t)) return false;
     }
     if (n_ == cap_) grow();

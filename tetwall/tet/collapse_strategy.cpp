@@ -785,11 +785,12 @@ void CollapseStrategy::update(double time) {
             spent.push_back(moved[k]);
           }
         cubics();
+        clamp();  // without a cut, no tet reaches its limit before s: the clamp would find none
       }
     }
-    clamp();
     // 3b. The travel budget: nodes this move would take past theirs move only to it (and are held
     // still after the move); the cubics and the clamp are taken again for the field so cut.
+    const size_t cut_at_limits = spent.size();
     for (int v : moved) {
       const double len = disp_[v].norm();
       const double left = std::max(0.0, travel_limit_[v] - travelled_[v]);
@@ -797,7 +798,7 @@ void CollapseStrategy::update(double time) {
       disp_[v] *= left / (s * len);
       spent.push_back(v);
     }
-    if (!spent.empty()) {
+    if (spent.size() > cut_at_limits) {
       cubics();
       clamp();
     }
@@ -812,10 +813,7 @@ void CollapseStrategy::update(double time) {
     // sliver ridge): halving cannot help, and on the a = 200 thin plate 80% of the halvings ran all
     // kMaxHalvings checks in vain. One wrap test of that smallest move decides (it costs no grid
     // query); such faces wear by removal this update.
-    if (bad == 4) {
-      ++rejected_;
-      bad = any_edge_wraps(moved, std::ldexp(s, -kMaxHalvings)) ? 5 : 1;
-    }
+    if (bad == 4) bad = any_edge_wraps(moved, std::ldexp(s, -kMaxHalvings)) ? 5 : 1;  // a probe, not a check
     for (int h = 0; (bad == 1 || bad == 4) && h < kMaxHalvings; ++h) {
       ++rejected_;
       s *= 0.5;
