@@ -237,7 +237,8 @@ void expect_lanes_match_scalar(const ContactParams& cp, uint32_t seed) {
       L.sx[l] = spring[0], L.sy[l] = spring[1], L.sz[l] = spring[2];
       L.rx[l] = roll[0], L.ry[l] = roll[1], L.rz[l] = roll[2];
       L.to[l] = twist;
-      // The scalar loop's geometry (Simulation::pair_forces_scalar), then the law.
+      // The geometry as the pair loop built it one contact at a time before the lanes (the reference
+      // trajectories were made so), then the law.
       const double dist = std::sqrt(L.dist2[l]);
       ContactGeometry g;
       g.normal = (1.0 / dist) * d;
