@@ -11,13 +11,13 @@ MeshWall::MeshWall(std::vector<Vec3> vertices, std::vector<Vec3i> triangles, con
   reset_fields();
 }
 
-void MeshWall::touches(const Vec3& x, double r, std::vector<WallTouch>& out) const {
+void MeshWall::touches_after(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
   if (pose_is_identity()) {  // body frame = world frame
-    mesh_.touches(x, r, out);
+    mesh_.touches(x, r, previous, out);
     return;
   }
   const size_t first = out.size();
-  mesh_.touches(pose_.to_body(x), r, out);
+  mesh_.touches(pose_.to_body(x), r, previous, out);
   for (size_t k = first; k < out.size(); ++k) {
     out[k].point = pose_.to_world(out[k].point);
     out[k].normal = pose_.dir_to_world(out[k].normal);

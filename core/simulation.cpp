@@ -24,6 +24,12 @@ namespace {
 constexpr double kPairParticleCost = 2.0, kPairEntryCost = 1.0, kPairContactCost = 10.0;
 constexpr double kPassParticleCost = 1.0, kPassEntryCost = 1.0, kPassContactCost = 1.0, kWallListedCost = 32.0;
 
+// A wall feature as kept in a contact's state: the hint for the next step's search (-1 where it
+// does not fit; a hint of -1 only means a full search).
+inline int32_t feature32(int64_t f) {
+  return f >= 0 && f <= std::numeric_limits<int32_t>::max() ? static_cast<int32_t>(f) : -1;
+}
+
 // The half kick's factors half_dt / m and half_dt / I of particles [first, last), in a loop of
 // their own: it runs as vector divisions, where the kick's loop would wait on two scalar divisions
 // per particle. The same divisions, so the same bits.
@@ -374,7 +380,13 @@ void Simulation::wall_contacts_of(size_t i, uint64_t candidates, const ContactPa
   for (size_t w = 0; w < nwalls; ++w) {
     if (w < tracked && !((candidates >> w) & 1)) continue;  // cannot reach i before the next rebuild
     s.touches.clear();
-    walls_[w]->touches(xi, ri, s.touches);
+    int64_t previous = -1;  // this particle's feature on wall w at the last step: the search's hint
+    for (const WallContactState& h : hist)
+      if (h.wall == static_cast<int>(w)) {
+        previous = h.feature;
+        break;
+      }
+    walls_[w]->touches_after(xi, ri, previous, s.touches);
     const Pose& pose = walls_[w]->pose();
     for (const WallTouch& c : s.touches) {
       // Follow a patch's history across triangles: the previous contact on this wall whose normal
@@ -403,7 +415,7 @@ void Simulation::wall_contacts_of(size_t i, uint64_t candidates, const ContactPa
       h.overlap_offset = std::min(h.overlap_offset, c.overlap);  // shrinks as the sphere leaves
       g.overlap = c.overlap - h.overlap_offset;
       if (g.overlap <= 0.0) {
-        next.push_back({static_cast<int32_t>(w), 0, c.normal, h});
+        next.push_back({static_cast<int32_t>(w), feature32(c.feature), c.normal, h});
         continue;
       }
       g.rel_omega = P.omega[i] - pose.angular_velocity;
@@ -416,7 +428,7 @@ void Simulation::wall_contacts_of(size_t i, uint64_t candidates, const ContactPa
       s.wall_torque[w] -= xi.cross(r.force_i) + r.torque_i;
       s.elastic += r.elastic_energy;
       ++s.contacts;
-      next.push_back({static_cast<int32_t>(w), 0, c.normal, h});
+      next.push_back({static_cast<int32_t>(w), feature32(c.feature), c.normal, h});
       if (record_[w]) {
         WallContactRecord wr;
         wr.wall = static_cast<int>(w);

@@ -134,6 +134,7 @@ int TriangleGrid::create(int level, int64_t i, int64_t j, int64_t k) {
   node.count = 0;
   node.level = level;
   node.flat_axis = -1;
+  node.flat_hood = 0;
   node.flat_coord = 0.0;
   node.more.clear();
   for (int a = 0; a < 3; ++a) {
@@ -142,6 +143,10 @@ int TriangleGrid::create(int level, int64_t i, int64_t j, int64_t k) {
   }
   if (d < 0) table_insert(key(level, i, j, k), n);
   ++live_nodes_;
+  if (level == 0 && !bulk_) {  // a cell that is not flat (yet): its neighbours lose their hoods
+    const int64_t c[3] = {i, j, k};
+    refresh_hoods(c);
+  }
   return n;
 }
 
@@ -151,9 +156,14 @@ void TriangleGrid::destroy(int level, int64_t i, int64_t j, int64_t k, int n) {
   nodes_[n].level = -1;
   nodes_[n].count = 0;
   nodes_[n].flat_axis = -1;
+  nodes_[n].flat_hood = 0;
   std::vector<Entry>().swap(nodes_[n].more);
   if (!reserved) free_nodes_.push_back(n);
   --live_nodes_;
+  if (level == 0 && !bulk_) {  // the cell is gone: its neighbours may gain their hoods
+    const int64_t c[3] = {i, j, k};
+    refresh_hoods(c);
+  }
 }
 
 void TriangleGrid::table_insert(uint64_t k, int node) {
@@ -240,10 +250,41 @@ void TriangleGrid::recompute_box(int n, int level, const int64_t c[3]) {
 }
 
 void TriangleGrid::recompute_flat(int n, const int64_t c[3], Geometry geom) {
-  Node& node = nodes_[n];
   double plane = 0.0;
-  node.flat_axis = flat_axis_of(node, c, geom, plane);
-  if (node.flat_axis >= 0) node.flat_coord = plane;
+  const int axis = flat_axis_of(nodes_[n], c, geom, plane);
+  set_flat(n, c, axis, plane);
+}
+
+void TriangleGrid::set_flat(int n, const int64_t c[3], int axis, double coord) {
+  Node& node = nodes_[n];
+  const bool same = node.flat_axis == axis && (axis < 0 || node.flat_coord == coord);
+  node.flat_axis = axis;
+  if (axis >= 0) node.flat_coord = coord;
+  if (!same && !bulk_) refresh_hoods(c);
+}
+
+void TriangleGrid::refresh_hoods(const int64_t c[3]) {
+  for (int64_t i = c[0] - 1; i <= c[0] + 1; ++i)
+    for (int64_t j = c[1] - 1; j <= c[1] + 1; ++j)
+      for (int64_t k = c[2] - 1; k <= c[2] + 1; ++k) {
+        const int n = find_cell(0, i, j, k);
+        const int64_t d[3] = {i, j, k};
+        if (n >= 0) nodes_[n].flat_hood = hood_of(n, d);
+      }
+}
+
+uint32_t TriangleGrid::hood_of(int n, const int64_t c[3]) const {
+  const Node& node = nodes_[n];
+  if (node.flat_axis < 0) return 0;
+  uint32_t mask = 0;
+  for (int64_t i = -1; i <= 1; ++i)
+    for (int64_t j = -1; j <= 1; ++j)
+      for (int64_t k = -1; k <= 1; ++k) {
+        const int m = find_cell(0, c[0] + i, c[1] + j, c[2] + k);
+        if (m < 0 || (nodes_[m].flat_axis == node.flat_axis && nodes_[m].flat_coord == node.flat_coord))
+          mask |= uint32_t(1) << hood_bit(i, j, k);
+      }
+  return mask;
 }
 
 int TriangleGrid::flat_axis_of(const Node& node, const int64_t c[3], Geometry geom, double& plane) const {
@@ -279,22 +320,10 @@ int TriangleGrid::flat_axis_of(const Node& node, const int64_t c[3], Geometry ge
 }
 
 void TriangleGrid::end_bulk(Geometry geom) {
+  // Every level-0 cell's flat flag, then (all flags known) its hood.
+  for_each_cell0([&](int n, const int64_t c[3]) { recompute_flat(n, c, geom); });
+  for_each_cell0([&](int n, const int64_t c[3]) { nodes_[n].flat_hood = hood_of(n, c); });
   bulk_ = false;
-  // Every level-0 cell: those of the dense block by position, the hashed ones by key.
-  const uint64_t field = (uint64_t(1) << kBits) - 1;
-  for (int64_t i = 0; i < dn_[0]; ++i)
-    for (int64_t j = 0; j < dn_[1]; ++j)
-      for (int64_t k = 0; k < dn_[2]; ++k) {
-        const int64_t c[3] = {dlo_[0] + i, dlo_[1] + j, dlo_[2] + k};
-        const int64_t d = dense_index(c[0], c[1], c[2]);
-        if (nodes_[d].level == 0) recompute_flat(static_cast<int>(d), c, geom);
-      }
-  for (const Slot& sl : slots_) {
-    if (sl.key == kEmpty || (sl.key >> (3 * kBits)) != 0) continue;
-    const int64_t c[3] = {int64_t((sl.key >> (2 * kBits)) & field) - kOffset, int64_t((sl.key >> kBits) & field) - kOffset,
-                          int64_t(sl.key & field) - kOffset};
-    recompute_flat(sl.node, c, geom);
-  }
 }
 
 size_t TriangleGrid::flat_cell_count() const {
@@ -480,7 +509,7 @@ void TriangleGrid::update_flat(int n, const int64_t c[3], const TriangleCorners&
   // A triangle in no axis-aligned plane keeps its cell from being flat whatever the others are
   // (recompute_flat would say the same after looking at them).
   if (!in_axis_plane(g)) {
-    nodes_[n].flat_axis = -1;
+    set_flat(n, c, -1, 0.0);
     return;
   }
   recompute_flat(n, c, geom);
@@ -758,33 +787,23 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
     return std::to_string(entry_count()) + " entries in the cells, " + std::to_string(expected) +
            " expected from the live triangles";
   // Flat flags of every level-0 cell: the dense block by position, the hashed cells by key.
-  auto check_flat = [&](int n, const int64_t c[3]) -> std::string {
+  // Flat flags of every level-0 cell, then their hoods (which read the flags around them).
+  std::string bad;
+  for_each_cell0([&](int n, const int64_t c[3]) {
     const Node& node = nodes_[n];
     double plane = 0.0;
     const int axis = flat_axis_of(node, c, geom, plane);
-    if (axis != node.flat_axis || (axis >= 0 && plane != node.flat_coord))
-      return "cell " + str(c[0], c[1], c[2]) + ": flat axis " + std::to_string(node.flat_axis) + ", expected " +
-             std::to_string(axis);
-    return "";
-  };
-  for (int64_t i = 0; i < dn_[0]; ++i)
-    for (int64_t j = 0; j < dn_[1]; ++j)
-      for (int64_t k = 0; k < dn_[2]; ++k) {
-        const int64_t c[3] = {dlo_[0] + i, dlo_[1] + j, dlo_[2] + k};
-        const int64_t d = dense_index(c[0], c[1], c[2]);
-        if (nodes_[d].level != 0) continue;
-        const std::string bad = check_flat(static_cast<int>(d), c);
-        if (!bad.empty()) return bad;
-      }
-  const uint64_t field = (uint64_t(1) << kBits) - 1;
-  for (const Slot& sl : slots_) {
-    if (sl.key == kEmpty || (sl.key >> (3 * kBits)) != 0) continue;
-    const int64_t c[3] = {int64_t((sl.key >> (2 * kBits)) & field) - kOffset, int64_t((sl.key >> kBits) & field) - kOffset,
-                          int64_t(sl.key & field) - kOffset};
-    const std::string bad = check_flat(sl.node, c);
-    if (!bad.empty()) return bad;
-  }
-  return "";
+    if (bad.empty() && (axis != node.flat_axis || (axis >= 0 && plane != node.flat_coord)))
+      bad = "cell " + str(c[0], c[1], c[2]) + ": flat axis " + std::to_string(node.flat_axis) + ", expected " +
+            std::to_string(axis);
+  });
+  if (!bad.empty()) return bad;
+  for_each_cell0([&](int n, const int64_t c[3]) {
+    if (bad.empty() && nodes_[n].flat_hood != hood_of(n, c))
+      bad = "cell " + str(c[0], c[1], c[2]) + ": flat hood " + std::to_string(nodes_[n].flat_hood) + ", expected " +
+            std::to_string(hood_of(n, c));
+  });
+  return bad;
 }
 
 }  // namespace tw

@@ -147,6 +147,35 @@ class TriangleGrid {
   FlatQuery query_flat(const Vec3& x, double r, int* ids, int& nids, int max_ids, int& axis, double& coord,
                        Prefetch&& prefetch) const;
   size_t flat_cell_count() const;
+  // flat_around: true when the level-0 cell holding p (a point of the plane `plane` along axis) is a
+  // flat cell of that plane, the ball (x, r) with the slack of query_flat lies in its 3 x 3 x 3
+  // block, and every cell of the block that the ball's box reaches is absent or flat in the same
+  // plane. query_flat would then find only flat cells of this plane: the surface inside the ball is
+  // a disk of it. O(1): one cell is read.
+  bool flat_around(const Vec3& p, int axis, double plane, const Vec3& x, double r) const {
+    if (live_nodes_ == 0) return false;
+    const int64_t c[3] = {coord_of(p, 0), coord_of(p, 1), coord_of(p, 2)};
+    const int n = find_cell(0, c[0], c[1], c[2]);
+    if (n < 0) return false;
+    const Node& node = nodes_[n];
+    if (node.flat_axis != axis || node.flat_coord != plane) return false;
+    // Twice query_flat's slack: its clipped ball box (whose half-width is a rounded root of the
+    // squared reach) lies inside this one.
+    const double reach = r + 2.0 * (pad_ + 1e-9 * r);
+    int64_t lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = coord(x[a] - reach, a) - c[a];
+      hi[a] = coord(x[a] + reach, a) - c[a];
+      if (lo[a] < -1 || hi[a] > 1) return false;
+    }
+    for (int64_t i = lo[0]; i <= hi[0]; ++i)
+      for (int64_t j = lo[1]; j <= hi[1]; ++j)
+        for (int64_t k = lo[2]; k <= hi[2]; ++k)
+          if (!(node.flat_hood >> hood_bit(i, j, k) & 1u)) return false;
+    return true;
+  }
+  // The bit of the cell at offset (i, j, k), each in -1 .. 1, in a flat_hood mask.
+  static int hood_bit(int64_t i, int64_t j, int64_t k) { return int((i + 1) * 9 + (j + 1) * 3 + (k + 1)); }
 
   // Statistics (tests, benchmarks).
   size_t cell_count(int level) const;
@@ -181,7 +210,8 @@ class TriangleGrid {
     int32_t level = -1;          // -1: free slot
     double flat_coord = 0.0;     // level 0, flat cells: the plane's coordinate along flat_axis
     int32_t flat_axis = -1;      // level 0: axis of a flat cell (see query_flat), else -1
-    int32_t pad_ = 0;
+    uint32_t flat_hood = 0;      // level 0, flat cells: bit hood_bit(d) set for each cell d of its
+                                 // 3 x 3 x 3 block that is absent or flat in the same plane
     Entry inl[kInline];          // level 0: entries 0 .. kInline-1
     std::vector<Entry> more;     // level 0: entries kInline ..
     const Entry& entry(int k) const { return k < kInline ? inl[k] : more[k - kInline]; }
@@ -289,6 +319,15 @@ class TriangleGrid {
   // Sets node n's box to the union of its entries (level 0) or of its children's boxes.
   void recompute_box(int n, int level, const int64_t c[3]);
   void recompute_flat(int n, const int64_t c[3], Geometry geom);
+  // Every change of a level-0 cell's flat flag goes through set_flat, and every creation or
+  // removal of a level-0 cell through create and destroy: each then settles the flat_hood flags of
+  // the 27 cells around it (outside bulk insertion, whose end_bulk settles them all).
+  void set_flat(int n, const int64_t c[3], int axis, double coord);
+  void refresh_hoods(const int64_t c[3]);
+  uint32_t hood_of(int n, const int64_t c[3]) const;
+  // Calls visit(node, c) for every level-0 cell: the dense block by position, the hashed ones by key.
+  template <class Visit>
+  void for_each_cell0(Visit&& visit) const;
   // The flat axis of a level-0 cell's contents (and the plane's coordinate), or -1.
   int flat_axis_of(const Node& node, const int64_t c[3], Geometry geom, double& plane) const;
   // The flat bookkeeping of level-0 cell n after its triangle t changed to corners g (t stays in
@@ -443,6 +482,24 @@ void TriangleGrid::query(const Vec3& x, double r, Prefetch&& prefetch, Visit&& v
   scan(level, RL, x, r, slack, found, prefetch, visit);
 }
 
+template <class Visit>
+void TriangleGrid::for_each_cell0(Visit&& visit) const {
+  for (int64_t i = 0; i < dn_[0]; ++i)
+    for (int64_t j = 0; j < dn_[1]; ++j)
+      for (int64_t k = 0; k < dn_[2]; ++k) {
+        const int64_t c[3] = {dlo_[0] + i, dlo_[1] + j, dlo_[2] + k};
+        const int64_t d = dense_index(c[0], c[1], c[2]);
+        if (nodes_[d].level == 0) visit(static_cast<int>(d), c);
+      }
+  const uint64_t field = (uint64_t(1) << kBits) - 1;
+  for (const Slot& sl : slots_) {
+    if (sl.key == kEmpty || (sl.key >> (3 * kBits)) != 0) continue;
+    const int64_t c[3] = {int64_t((sl.key >> (2 * kBits)) & field) - kOffset, int64_t((sl.key >> kBits) & field) - kOffset,
+                          int64_t(sl.key & field) - kOffset};
+    visit(sl.node, c);
+  }
+}
+
 inline void TriangleGrid::lookup0(const Range& R, int* node) const {
   uint64_t keys[kDirect];
   int64_t slot[kDirect];  // >= 0: hash slot; < 0: -1 - reserved node
@@ -526,12 +583,19 @@ TriangleGrid::FlatQuery TriangleGrid::query_flat(const Vec3& x, double r, int* i
   frame(0, pc, base, size);
   const Vec3 u = (p - base) / size;
   const double tol = slack / size;
+  // The projection's box (tol either way) in the entries' 16-bit units, rounded outward: integer
+  // compares then keep every entry whose box holds it, and at most a quantum more, which the
+  // caller's triangle tests turn away as they would any triangle not holding the projection.
+  int32_t qlo[3], qhi[3];
+  for (int a = 0; a < 3; ++a) {
+    qlo[a] = static_cast<int32_t>(std::clamp(std::floor((u[a] - tol) * kQuant), -1.0, kQuant + 1.0));
+    qhi[a] = static_cast<int32_t>(std::clamp(std::ceil((u[a] + tol) * kQuant), -1.0, kQuant + 1.0));
+  }
   for (int e = 0; e < n.count; ++e) {
     const Entry& en = n.entry(e);
-    bool inside = true;
-    for (int a = 0; a < 3 && inside; ++a)
-      inside = en.lo[a] * (1.0 / kQuant) - tol <= u[a] && u[a] <= en.hi[a] * (1.0 / kQuant) + tol;
-    if (!inside) continue;
+    if ((en.hi[0] < qlo[0]) | (en.lo[0] > qhi[0]) | (en.hi[1] < qlo[1]) | (en.lo[1] > qhi[1]) |
+        (en.hi[2] < qlo[2]) | (en.lo[2] > qhi[2]))
+      continue;
     if (nids == max_ids) return FlatQuery::General;
     ids[nids++] = en.tri;
     prefetch(en.tri);

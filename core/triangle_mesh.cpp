@@ -144,6 +144,9 @@ void TriangleMesh::refresh_geometry(Record& rec) {
   // to its neighbours as well, so skipping it loses no contact.
   rec.degenerate = !(len > 1e-12 * longest2);
   rec.n = rec.degenerate ? Vec3::Zero() : Vec3(n / len);
+  rec.plane_axis = -1;
+  for (int a = 0; a < 3 && !rec.degenerate; ++a)
+    if (g.a[a] == g.b[a] && g.b[a] == g.c[a]) rec.plane_axis = static_cast<int8_t>(a);
 }
 
 double TriangleMesh::choose_cell_size() const {
@@ -394,32 +397,14 @@ void TriangleMesh::touches_near(const Vec3& x, double r, std::vector<WallTouch>&
     case TriangleGrid::FlatQuery::Nothing:
       return;
     case TriangleGrid::FlatQuery::Plane: {
-      const double margin = 1e-6 * r;
+      WallTouch w;
       for (int k = 0; k < nids; ++k) {
         const Record& rec = records[ids[k]];
         if (rec.degenerate) continue;
-        const TriangleCorners& g = rec.g;
-        const ClosestOnTriangle c = closest_on_triangle(x, g.a, g.b, g.c);
-        if (c.feature != TriFeature::Face) continue;
-        // Distance of the projection from each edge line (in-plane, as |edge x (p - corner)| / |edge|).
-        const Vec3 p = c.point;
-        const Vec3 e0 = g.b - g.a, e1 = g.c - g.b, e2 = g.a - g.c;
-        const double m2 = margin * margin;
-        if (e0.cross(p - g.a).squaredNorm() < m2 * e0.squaredNorm() ||
-            e1.cross(p - g.b).squaredNorm() < m2 * e1.squaredNorm() ||
-            e2.cross(p - g.c).squaredNorm() < m2 * e2.squaredNorm())
-          break;  // near an edge or corner: the general path decides
-        // As the general path computes a face contact.
-        const double d2 = (x - c.point).squaredNorm();
-        if (!(d2 < r * r)) return;  // the nearest point of the plane is out of reach
-        const double h = rec.n.dot(x - g.a);
-        if (h == 0.0) break;  // centre in the plane: the general path decides
-        WallTouch w;
-        w.point = x - h * rec.n;
-        w.normal = h > 0.0 ? rec.n : Vec3(-rec.n);
-        w.overlap = r - std::abs(h);
-        w.feature = ids[k];
-        out.push_back(w);
+        const FlatFace f = flat_face(rec, ids[k], x, r, w);
+        if (f == FlatFace::Outside) continue;
+        if (f == FlatFace::Undecided) break;
+        if (f == FlatFace::Touch) out.push_back(w);
         return;
       }
       break;
@@ -428,6 +413,50 @@ void TriangleMesh::touches_near(const Vec3& x, double r, std::vector<WallTouch>&
       break;
   }
   touches_general(x, r, out);
+}
+
+TriangleMesh::FlatFace TriangleMesh::flat_face(const Record& rec, int t, const Vec3& x, double r, WallTouch& w) const {
+  const TriangleCorners& g = rec.g;
+  const ClosestOnTriangle c = closest_on_triangle(x, g.a, g.b, g.c);
+  if (c.feature != TriFeature::Face) return FlatFace::Outside;
+  // Distance of the projection from each edge line (in-plane, as |edge x (p - corner)| / |edge|).
+  const double margin = 1e-6 * r;
+  const Vec3 p = c.point;
+  const Vec3 e0 = g.b - g.a, e1 = g.c - g.b, e2 = g.a - g.c;
+  const double m2 = margin * margin;
+  if (e0.cross(p - g.a).squaredNorm() < m2 * e0.squaredNorm() || e1.cross(p - g.b).squaredNorm() < m2 * e1.squaredNorm() ||
+      e2.cross(p - g.c).squaredNorm() < m2 * e2.squaredNorm())
+    return FlatFace::Undecided;  // near an edge or corner: the general path decides
+  // As the general path computes a face contact.
+  const double d2 = (x - c.point).squaredNorm();
+  if (!(d2 < r * r)) return FlatFace::OutOfReach;  // the nearest point of the plane is out of reach
+  const double h = rec.n.dot(x - g.a);
+  if (h == 0.0) return FlatFace::Undecided;  // centre in the plane: the general path decides
+  w.point = x - h * rec.n;
+  w.normal = h > 0.0 ? rec.n : Vec3(-rec.n);
+  w.overlap = r - std::abs(h);
+  w.feature = t;
+  return FlatFace::Touch;
+}
+
+bool TriangleMesh::touch_again(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
+  // The flat path's answer without its search: when the cells around the projection of x onto the
+  // previous triangle's plane are flat in that plane (one cell's flag says so), the flat path would
+  // take this branch and find the one triangle holding the projection by its margin, and no other
+  // triangle holds it (the disk is covered once). If previous is that triangle, its face test
+  // decides exactly as there; if it is not, the search runs.
+  if (previous >= triangle_slots() || !alive_[previous]) return false;
+  const int t = static_cast<int>(previous);
+  const Record& rec = rec_[t];
+  if (rec.plane_axis < 0) return false;
+  const int axis = rec.plane_axis;
+  Vec3 p = x;
+  p[axis] = rec.g.a[axis];
+  if (!grid_.flat_around(p, axis, p[axis], x, r)) return false;
+  WallTouch w;
+  const FlatFace f = flat_face(rec, t, x, r, w);
+  if (f == FlatFace::Touch) out.push_back(w);
+  return f == FlatFace::Touch || f == FlatFace::OutOfReach;
 }
 
 void TriangleMesh::touches_general(const Vec3& x, double r, std::vector<WallTouch>& out) const {

@@ -74,6 +74,17 @@ class TriangleMesh {
   void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const {
     if (r > 0.0 && grid_.reaches(x, r)) touches_near(x, r, out);
   }
+  // The same contacts, given the triangle this sphere touched at the last step (-1: none). Over a
+  // flat part that triangle usually still holds the contact, and the grid confirms in O(1) that
+  // nothing else can (TriangleGrid::flat_around); otherwise this is touches().
+  void touches(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
+    if (!(r > 0.0 && grid_.reaches(x, r))) return;
+    if (previous >= 0 && flat_cells_ && touch_again(x, r, previous, out)) return;
+    touches_near(x, r, out);
+  }
+  // That shortcut alone: true when the triangle previous decided (appending its contact, or
+  // nothing when out of reach), false when the search must run. Public for the tests.
+  bool touch_again(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const;
 
   // False only when no live triangle lies within `reach` of x (body frame): the test by which the
   // simulation keeps a wall off a particle's candidate list until the next neighbour-list rebuild.
@@ -124,12 +135,17 @@ class TriangleMesh {
     Vec3 n;                // unit normal (zero when degenerate)
     int v[3];              // vertex ids
     uint8_t degenerate;    // zero area: skipped by queries
+    int8_t plane_axis;     // the axis along which all three corners share their coordinate, or -1
     double slack = 0.0;    // m: the index's slack for this triangle (TriangleGrid::slack)
     double travel = 0.0;   // m: corner travel since the index last registered it
   };
   static_assert(sizeof(Record) == 128, "a triangle record is two cache lines");
 
   void touches_near(const Vec3& x, double r, std::vector<WallTouch>& out) const;
+  // The shortcut over flat cells, for one triangle of the flat disk under the sphere.
+  enum class FlatFace { Touch, OutOfReach, Outside, Undecided };
+  FlatFace flat_face(const Record& rec, int t, const Vec3& x, double r, WallTouch& w) const;
+
   void touches_general(const Vec3& x, double r, std::vector<WallTouch>& out) const;
   TriangleGrid::Geometry geometry() const;  // the records' corners, for the index's bookkeeping
   void check_triangle(const Vec3i& tri, const char* what) const;

@@ -58,6 +58,11 @@ class Wall {
   // Appends the contact patches of a sphere centred at x (world) with radius r: at most one per
   // contiguous patch. Must be thread-safe (called concurrently for different spheres).
   virtual void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const = 0;
+  // The same contacts, for a sphere whose contact with this wall at the last step was on feature
+  // `previous` (-1: none): a hint that lets a wall skip its search, never a change of the result.
+  virtual void touches_after(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
+    touches(x, r, out);
+  }
 
   // Neighbour candidates. The simulation keeps, per particle, the walls that may touch it before the
   // next neighbour-list rebuild, and queries only those; what it needs from a wall is below. A wall

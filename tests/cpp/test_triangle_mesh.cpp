@@ -24,6 +24,23 @@ std::vector<WallTouch> query(const TriangleMesh& m, const Vec3& x, double r) {
   return out;
 }
 
+// touches() told the triangle of the last step's contact (previous) gives `expected`, the contacts
+// of touches() without it, bit for bit. Returns whether that triangle decided (the shortcut ran).
+bool expect_same_after(const TriangleMesh& m, const Vec3& x, double r, int64_t previous,
+                       const std::vector<WallTouch>& expected) {
+  std::vector<WallTouch> out;
+  m.touches(x, r, previous, out);
+  EXPECT_EQ(out.size(), expected.size()) << "x = " << x.transpose() << " r = " << r << " previous " << previous;
+  for (size_t k = 0; k < std::min(out.size(), expected.size()); ++k) {
+    EXPECT_EQ(out[k].point, expected[k].point);
+    EXPECT_EQ(out[k].normal, expected[k].normal);
+    EXPECT_EQ(out[k].overlap, expected[k].overlap);
+    EXPECT_EQ(out[k].feature, expected[k].feature);
+  }
+  std::vector<WallTouch> ignored;
+  return r > 0.0 && m.grid().reaches(x, r) && m.touch_again(x, r, previous, ignored);
+}
+
 // Distance from x to the triangle by brute force over the exact closest points of its three
 // edges and its plane (independent of the Voronoi-region code under test).
 double brute_distance(const Vec3& x, const Vec3& a, const Vec3& b, const Vec3& c) {
@@ -304,7 +321,7 @@ TEST(OneContactPerPatch, FlatCellShortcutEqualsTheGeneralPath) {
   EXPECT_LT(a.grid().flat_cell_count(), flat_before);
   std::mt19937_64 rng(8);
   std::uniform_real_distribution<double> u(-0.05, 1.05), z(0.0, 0.2), lr(-2.5, -1.0);
-  int touched = 0, two = 0;
+  int touched = 0, two = 0, decided = 0, eligible = 0;
   for (int q = 0; q < 40000; ++q) {
     Vec3 x(u(rng), u(rng), z(rng));
     const Vec3i& tri = m.t[q % m.t.size()];
@@ -322,9 +339,22 @@ TEST(OneContactPerPatch, FlatCellShortcutEqualsTheGeneralPath) {
     }
     touched += !ta.empty();
     two += ta.size() == 2;
+    // Told the last step's triangle: this step's own, a neighbour's (a sphere that slid over an
+    // edge), any other, or a dead one. The answer must not change; where the triangle still holds
+    // the contact over flat cells it decides.
+    if (!ta.empty()) {
+      const bool small = q % 4 == 0 && r < a.grid().cell_size() / 3.0;  // inside a cell's 3 x 3 x 3 block
+      const bool d = expect_same_after(a, x, r, ta[0].feature, ta);
+      eligible += small;
+      decided += small && d;
+    }
+    const int64_t other = (ta.empty() ? q : ta[0].feature + 1 + q % 3) % int64_t(m.t.size());
+    expect_same_after(a, x, r, other, ta);
+    expect_same_after(a, x, r, q % 7200, ta);
   }
   EXPECT_GT(touched, 5000);
   EXPECT_GT(two, 100);  // spheres reaching across the slot touch both rims
+  EXPECT_GT(decided, eligible / 2) << decided << " of " << eligible;
 }
 
 // The named spots of the issue: a face centre, an edge midpoint and a vertex, on 2 and on 20,000
@@ -668,6 +698,8 @@ int expect_contacts_as_fresh(const TriangleMesh& a, const std::vector<int>& move
       }
     }
     touched += !ta.empty();
+    // The shortcut from the last step's triangle reads the flat cells' hoods, kept through the edits.
+    if (!ta.empty()) expect_same_after(a, x, r, ta[0].feature, ta);
     if (q % 4 == 0) {  // the superset property of the in-place boxes
       std::set<int> visited;
       a.grid().query(x, r, [&](int t) { visited.insert(t); });

@@ -143,9 +143,9 @@ int SurfaceWall::find_periodic_companions(const Vec3& shift, double tolerance_m)
 // ------------------------------------------------------------------------------------------------
 // contacts and wear
 
-void SurfaceWall::touches(const Vec3& x, double r, std::vector<WallTouch>& out) const {
+void SurfaceWall::touches_after(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
   const size_t first = out.size();
-  mesh_.touches(pose_.to_body(x), r, out);
+  mesh_.touches(pose_.to_body(x), r, previous, out);
   for (size_t k = first; k < out.size(); ++k) {
     out[k].point = pose_.to_world(out[k].point);
     out[k].normal = pose_.dir_to_world(out[k].normal);

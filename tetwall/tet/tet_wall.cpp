@@ -162,10 +162,10 @@ Vec3 TetWall::centroid(int t) const {
 
 // --- contacts ------------------------------------------------------------------------------------
 
-void TetWall::touches(const Vec3& x, double r, std::vector<WallTouch>& out) const {
+void TetWall::touches_after(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
   const size_t first = out.size();
   const Vec3 xb = pose_.to_body(x);
-  mesh_.touches(xb, r, out);
+  mesh_.touches(xb, r, previous, out);
   if (joined_) add_image_touches(xb, r, first, out);
   for (size_t i = first; i < out.size(); ++i) {
     out[i].point = pose_.to_world(out[i].point);
