@@ -143,9 +143,9 @@ int TriangleGrid::create(int level, int64_t i, int64_t j, int64_t k) {
   }
   if (d < 0) table_insert(key(level, i, j, k), n);
   ++live_nodes_;
-  if (level == 0 && !bulk_) {  // a cell that is not flat (yet): its neighbours lose their hoods
+  if (!bulk_) {  // a cell that is not flat (yet): its neighbours lose their hoods, its parent its flag
     const int64_t c[3] = {i, j, k};
-    refresh_hoods(c);
+    flat_changed(level, c);
   }
   return n;
 }
@@ -160,9 +160,9 @@ void TriangleGrid::destroy(int level, int64_t i, int64_t j, int64_t k, int n) {
   std::vector<Entry>().swap(nodes_[n].more);
   if (!reserved) free_nodes_.push_back(n);
   --live_nodes_;
-  if (level == 0 && !bulk_) {  // the cell is gone: its neighbours may gain their hoods
+  if (!bulk_) {  // the cell is gone: its neighbours may gain their hoods, its parent its flag
     const int64_t c[3] = {i, j, k};
-    refresh_hoods(c);
+    flat_changed(level, c);
   }
 }
 
@@ -252,35 +252,64 @@ void TriangleGrid::recompute_box(int n, int level, const int64_t c[3]) {
 void TriangleGrid::recompute_flat(int n, const int64_t c[3], Geometry geom) {
   double plane = 0.0;
   const int axis = flat_axis_of(nodes_[n], c, geom, plane);
-  set_flat(n, c, axis, plane);
+  set_flat(n, 0, c, axis, plane);
 }
 
-void TriangleGrid::set_flat(int n, const int64_t c[3], int axis, double coord) {
+void TriangleGrid::set_flat(int n, int level, const int64_t c[3], int axis, double coord) {
   Node& node = nodes_[n];
   const bool same = node.flat_axis == axis && (axis < 0 || node.flat_coord == coord);
   node.flat_axis = axis;
   if (axis >= 0) node.flat_coord = coord;
-  if (!same && !bulk_) refresh_hoods(c);
+  if (!same && !bulk_) flat_changed(level, c);
 }
 
-void TriangleGrid::refresh_hoods(const int64_t c[3]) {
+void TriangleGrid::flat_changed(int level, const int64_t c[3]) {
+  // The hoods of the cell's level around it (its own included) read its flag and its presence.
   for (int64_t i = c[0] - 1; i <= c[0] + 1; ++i)
     for (int64_t j = c[1] - 1; j <= c[1] + 1; ++j)
       for (int64_t k = c[2] - 1; k <= c[2] + 1; ++k) {
-        const int n = find_cell(0, i, j, k);
+        const int n = find_cell(level, i, j, k);
         const int64_t d[3] = {i, j, k};
-        if (n >= 0) nodes_[n].flat_hood = hood_of(n, d);
+        if (n >= 0) nodes_[n].flat_hood = hood_of(n, level, d);
       }
+  // So does its parent's flag (set_flat goes on up while a flag changes).
+  if (level + 1 >= levels_) return;
+  const int64_t pc[3] = {c[0] >> 1, c[1] >> 1, c[2] >> 1};
+  const int p = find_cell(level + 1, pc[0], pc[1], pc[2]);
+  if (p < 0) return;
+  double plane = 0.0;
+  const int axis = flat_axis_from_children(level + 1, pc, plane);
+  set_flat(p, level + 1, pc, axis, plane);
 }
 
-uint32_t TriangleGrid::hood_of(int n, const int64_t c[3]) const {
+int TriangleGrid::flat_axis_from_children(int level, const int64_t c[3], double& plane) const {
+  int axis = -1;
+  bool covered[2][2] = {{false, false}, {false, false}};  // the square's quarters, by in-plane child
+  for (int d = 0; d < 8; ++d) {
+    const int64_t o[3] = {d >> 2 & 1, d >> 1 & 1, d & 1};
+    const int ch = find_cell(level - 1, 2 * c[0] + o[0], 2 * c[1] + o[1], 2 * c[2] + o[2]);
+    if (ch < 0) continue;
+    const Node& child = nodes_[ch];
+    if (child.flat_axis < 0) return -1;
+    if (axis < 0) {
+      axis = child.flat_axis;
+      plane = child.flat_coord;
+    } else if (child.flat_axis != axis || child.flat_coord != plane) {
+      return -1;
+    }
+    covered[o[(axis + 1) % 3]][o[(axis + 2) % 3]] = true;
+  }
+  return axis >= 0 && covered[0][0] && covered[0][1] && covered[1][0] && covered[1][1] ? axis : -1;
+}
+
+uint32_t TriangleGrid::hood_of(int n, int level, const int64_t c[3]) const {
   const Node& node = nodes_[n];
   if (node.flat_axis < 0) return 0;
   uint32_t mask = 0;
   for (int64_t i = -1; i <= 1; ++i)
     for (int64_t j = -1; j <= 1; ++j)
       for (int64_t k = -1; k <= 1; ++k) {
-        const int m = find_cell(0, c[0] + i, c[1] + j, c[2] + k);
+        const int m = find_cell(level, c[0] + i, c[1] + j, c[2] + k);
         if (m < 0 || (nodes_[m].flat_axis == node.flat_axis && nodes_[m].flat_coord == node.flat_coord))
           mask |= uint32_t(1) << hood_bit(i, j, k);
       }
@@ -320,9 +349,17 @@ int TriangleGrid::flat_axis_of(const Node& node, const int64_t c[3], Geometry ge
 }
 
 void TriangleGrid::end_bulk(Geometry geom) {
-  // Every level-0 cell's flat flag, then (all flags known) its hood.
-  for_each_cell0([&](int n, const int64_t c[3]) { recompute_flat(n, c, geom); });
-  for_each_cell0([&](int n, const int64_t c[3]) { nodes_[n].flat_hood = hood_of(n, c); });
+  // Every level-0 cell's flat flag, then each level's from the one below, then (all flags known)
+  // every cell's hood.
+  for_each_cell(0, [&](int n, const int64_t c[3]) { recompute_flat(n, c, geom); });
+  for (int l = 1; l < levels_; ++l)
+    for_each_cell(l, [&](int n, const int64_t c[3]) {
+      double plane = 0.0;
+      const int axis = flat_axis_from_children(l, c, plane);
+      set_flat(n, l, c, axis, plane);
+    });
+  for (int l = 0; l < levels_; ++l)
+    for_each_cell(l, [&](int n, const int64_t c[3]) { nodes_[n].flat_hood = hood_of(n, l, c); });
   bulk_ = false;
 }
 
@@ -509,7 +546,7 @@ void TriangleGrid::update_flat(int n, const int64_t c[3], const TriangleCorners&
   // A triangle in no axis-aligned plane keeps its cell from being flat whatever the others are
   // (recompute_flat would say the same after looking at them).
   if (!in_axis_plane(g)) {
-    set_flat(n, c, -1, 0.0);
+    set_flat(n, 0, c, -1, 0.0);
     return;
   }
   recompute_flat(n, c, geom);
@@ -786,23 +823,24 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
   if (entry_count() != expected)
     return std::to_string(entry_count()) + " entries in the cells, " + std::to_string(expected) +
            " expected from the live triangles";
-  // Flat flags of every level-0 cell: the dense block by position, the hashed cells by key.
-  // Flat flags of every level-0 cell, then their hoods (which read the flags around them).
+  // Flat flags of every level-0 cell from its triangles, of every higher cell from its children
+  // (as audited just before), then every cell's hood (which reads the flags around it).
   std::string bad;
-  for_each_cell0([&](int n, const int64_t c[3]) {
-    const Node& node = nodes_[n];
-    double plane = 0.0;
-    const int axis = flat_axis_of(node, c, geom, plane);
-    if (bad.empty() && (axis != node.flat_axis || (axis >= 0 && plane != node.flat_coord)))
-      bad = "cell " + str(c[0], c[1], c[2]) + ": flat axis " + std::to_string(node.flat_axis) + ", expected " +
-            std::to_string(axis);
-  });
-  if (!bad.empty()) return bad;
-  for_each_cell0([&](int n, const int64_t c[3]) {
-    if (bad.empty() && nodes_[n].flat_hood != hood_of(n, c))
-      bad = "cell " + str(c[0], c[1], c[2]) + ": flat hood " + std::to_string(nodes_[n].flat_hood) + ", expected " +
-            std::to_string(hood_of(n, c));
-  });
+  for (int l = 0; l < levels_ && bad.empty(); ++l)
+    for_each_cell(l, [&](int n, const int64_t c[3]) {
+      const Node& node = nodes_[n];
+      double plane = 0.0;
+      const int axis = l == 0 ? flat_axis_of(node, c, geom, plane) : flat_axis_from_children(l, c, plane);
+      if (bad.empty() && (axis != node.flat_axis || (axis >= 0 && plane != node.flat_coord)))
+        bad = "level-" + std::to_string(l) + " cell " + str(c[0], c[1], c[2]) + ": flat axis " +
+              std::to_string(node.flat_axis) + ", expected " + std::to_string(axis);
+    });
+  for (int l = 0; l < levels_ && bad.empty(); ++l)
+    for_each_cell(l, [&](int n, const int64_t c[3]) {
+      if (bad.empty() && nodes_[n].flat_hood != hood_of(n, l, c))
+        bad = "level-" + std::to_string(l) + " cell " + str(c[0], c[1], c[2]) + ": flat hood " +
+              std::to_string(nodes_[n].flat_hood) + ", expected " + std::to_string(hood_of(n, l, c));
+    });
   return bad;
 }
 

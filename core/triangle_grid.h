@@ -147,32 +147,45 @@ class TriangleGrid {
   FlatQuery query_flat(const Vec3& x, double r, int* ids, int& nids, int max_ids, int& axis, double& coord,
                        Prefetch&& prefetch) const;
   size_t flat_cell_count() const;
-  // flat_around: true when the level-0 cell holding p (a point of the plane `plane` along axis) is a
-  // flat cell of that plane, the ball (x, r) with the slack of query_flat lies in its 3 x 3 x 3
-  // block, and every cell of the block that the ball's box reaches is absent or flat in the same
-  // plane. query_flat would then find only flat cells of this plane: the surface inside the ball is
-  // a disk of it. O(1): one cell is read.
+  // flat_around: true when, at the finest level whose 3 x 3 x 3 block around the cell holding p (a
+  // point of the plane `plane` along axis) holds the ball (x, r) with the slack of query_flat, that
+  // cell is flat in this plane and every cell of the block that the ball's box reaches is absent or
+  // flat in the same plane. query_flat would then find only flat level-0 cells of this plane: the
+  // surface inside the ball is a disk of it. O(1): one cell is read.
   bool flat_around(const Vec3& p, int axis, double plane, const Vec3& x, double r) const {
     if (live_nodes_ == 0) return false;
-    const int64_t c[3] = {coord_of(p, 0), coord_of(p, 1), coord_of(p, 2)};
-    const int n = find_cell(0, c[0], c[1], c[2]);
-    if (n < 0) return false;
-    const Node& node = nodes_[n];
-    if (node.flat_axis != axis || node.flat_coord != plane) return false;
     // Twice query_flat's slack: its clipped ball box (whose half-width is a rounded root of the
     // squared reach) lies inside this one.
     const double reach = r + 2.0 * (pad_ + 1e-9 * r);
-    int64_t lo[3], hi[3];
+    int64_t c0[3], lo0[3], hi0[3];  // level-0 coordinates: p's cell, the ball box's corners
     for (int a = 0; a < 3; ++a) {
-      lo[a] = coord(x[a] - reach, a) - c[a];
-      hi[a] = coord(x[a] + reach, a) - c[a];
-      if (lo[a] < -1 || hi[a] > 1) return false;
+      c0[a] = coord_of(p, a);
+      lo0[a] = coord(x[a] - reach, a);
+      hi0[a] = coord(x[a] + reach, a);
     }
-    for (int64_t i = lo[0]; i <= hi[0]; ++i)
-      for (int64_t j = lo[1]; j <= hi[1]; ++j)
-        for (int64_t k = lo[2]; k <= hi[2]; ++k)
-          if (!(node.flat_hood >> hood_bit(i, j, k) & 1u)) return false;
-    return true;
+    int level = 0;  // cells of at least the reach: one neighbour each way may suffice
+    while (level + 1 < levels_ && h_ * double(int64_t(1) << level) < reach) ++level;
+    for (; level < levels_; ++level) {
+      int64_t c[3], lo[3], hi[3];
+      bool inside = true;
+      for (int a = 0; a < 3; ++a) {  // >> floors: the ancestors' coordinates, as insert() forms them
+        c[a] = c0[a] >> level;
+        lo[a] = (lo0[a] >> level) - c[a];
+        hi[a] = (hi0[a] >> level) - c[a];
+        inside = inside && lo[a] >= -1 && hi[a] <= 1;
+      }
+      if (!inside) continue;
+      const int n = find_cell(level, c[0], c[1], c[2]);
+      if (n < 0) return false;
+      const Node& node = nodes_[n];
+      if (node.flat_axis != axis || node.flat_coord != plane) return false;
+      for (int64_t i = lo[0]; i <= hi[0]; ++i)
+        for (int64_t j = lo[1]; j <= hi[1]; ++j)
+          for (int64_t k = lo[2]; k <= hi[2]; ++k)
+            if (!(node.flat_hood >> hood_bit(i, j, k) & 1u)) return false;
+      return true;
+    }
+    return false;
   }
   // The bit of the cell at offset (i, j, k), each in -1 .. 1, in a flat_hood mask.
   static int hood_bit(int64_t i, int64_t j, int64_t k) { return int((i + 1) * 9 + (j + 1) * 3 + (k + 1)); }
@@ -208,10 +221,13 @@ class TriangleGrid {
     float lo[3], hi[3];          // content box: fractions of the inflated cell, rounded outward
     int32_t count = 0;           // level 0: entries; level > 0: child cells present
     int32_t level = -1;          // -1: free slot
-    double flat_coord = 0.0;     // level 0, flat cells: the plane's coordinate along flat_axis
-    int32_t flat_axis = -1;      // level 0: axis of a flat cell (see query_flat), else -1
-    uint32_t flat_hood = 0;      // level 0, flat cells: bit hood_bit(d) set for each cell d of its
-                                 // 3 x 3 x 3 block that is absent or flat in the same plane
+    // Flat cells. Level 0: every triangle listed lies in one axis plane and they cover the cell's
+    // square in it exactly once (see query_flat). Level l > 0: every child is absent or flat in one
+    // plane, and the flat children cover the cell's square (the surface inside is that square).
+    double flat_coord = 0.0;     // flat cells: the plane's coordinate along flat_axis
+    int32_t flat_axis = -1;      // axis of a flat cell, else -1
+    uint32_t flat_hood = 0;      // flat cells: bit hood_bit(d) set for each cell d of the same level
+                                 // in its 3 x 3 x 3 block that is absent or flat in the same plane
     Entry inl[kInline];          // level 0: entries 0 .. kInline-1
     std::vector<Entry> more;     // level 0: entries kInline ..
     const Entry& entry(int k) const { return k < kInline ? inl[k] : more[k - kInline]; }
@@ -319,15 +335,18 @@ class TriangleGrid {
   // Sets node n's box to the union of its entries (level 0) or of its children's boxes.
   void recompute_box(int n, int level, const int64_t c[3]);
   void recompute_flat(int n, const int64_t c[3], Geometry geom);
-  // Every change of a level-0 cell's flat flag goes through set_flat, and every creation or
-  // removal of a level-0 cell through create and destroy: each then settles the flat_hood flags of
-  // the 27 cells around it (outside bulk insertion, whose end_bulk settles them all).
-  void set_flat(int n, const int64_t c[3], int axis, double coord);
-  void refresh_hoods(const int64_t c[3]);
-  uint32_t hood_of(int n, const int64_t c[3]) const;
-  // Calls visit(node, c) for every level-0 cell: the dense block by position, the hashed ones by key.
+  // Every change of a cell's flat flag goes through set_flat, and every creation or removal of a
+  // cell through create and destroy: each then settles the flat_hood flags of the 27 cells of its
+  // level around it and the flat flag of its parent (outside bulk insertion, whose end_bulk settles
+  // them all).
+  void set_flat(int n, int level, const int64_t c[3], int axis, double coord);
+  void flat_changed(int level, const int64_t c[3]);
+  int flat_axis_from_children(int level, const int64_t c[3], double& plane) const;
+  uint32_t hood_of(int n, int level, const int64_t c[3]) const;
+  // Calls visit(node, c) for every cell of one level: level 0's dense block by position, the hashed
+  // cells by key.
   template <class Visit>
-  void for_each_cell0(Visit&& visit) const;
+  void for_each_cell(int level, Visit&& visit) const;
   // The flat axis of a level-0 cell's contents (and the plane's coordinate), or -1.
   int flat_axis_of(const Node& node, const int64_t c[3], Geometry geom, double& plane) const;
   // The flat bookkeeping of level-0 cell n after its triangle t changed to corners g (t stays in
@@ -483,17 +502,18 @@ void TriangleGrid::query(const Vec3& x, double r, Prefetch&& prefetch, Visit&& v
 }
 
 template <class Visit>
-void TriangleGrid::for_each_cell0(Visit&& visit) const {
-  for (int64_t i = 0; i < dn_[0]; ++i)
-    for (int64_t j = 0; j < dn_[1]; ++j)
-      for (int64_t k = 0; k < dn_[2]; ++k) {
-        const int64_t c[3] = {dlo_[0] + i, dlo_[1] + j, dlo_[2] + k};
-        const int64_t d = dense_index(c[0], c[1], c[2]);
-        if (nodes_[d].level == 0) visit(static_cast<int>(d), c);
-      }
+void TriangleGrid::for_each_cell(int level, Visit&& visit) const {
+  if (level == 0)
+    for (int64_t i = 0; i < dn_[0]; ++i)
+      for (int64_t j = 0; j < dn_[1]; ++j)
+        for (int64_t k = 0; k < dn_[2]; ++k) {
+          const int64_t c[3] = {dlo_[0] + i, dlo_[1] + j, dlo_[2] + k};
+          const int64_t d = dense_index(c[0], c[1], c[2]);
+          if (nodes_[d].level == 0) visit(static_cast<int>(d), c);
+        }
   const uint64_t field = (uint64_t(1) << kBits) - 1;
   for (const Slot& sl : slots_) {
-    if (sl.key == kEmpty || (sl.key >> (3 * kBits)) != 0) continue;
+    if (sl.key == kEmpty || int(sl.key >> (3 * kBits)) != level) continue;
     const int64_t c[3] = {int64_t((sl.key >> (2 * kBits)) & field) - kOffset, int64_t((sl.key >> kBits) & field) - kOffset,
                           int64_t(sl.key & field) - kOffset};
     visit(sl.node, c);

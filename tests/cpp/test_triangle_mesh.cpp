@@ -321,7 +321,7 @@ TEST(OneContactPerPatch, FlatCellShortcutEqualsTheGeneralPath) {
   EXPECT_LT(a.grid().flat_cell_count(), flat_before);
   std::mt19937_64 rng(8);
   std::uniform_real_distribution<double> u(-0.05, 1.05), z(0.0, 0.2), lr(-2.5, -1.0);
-  int touched = 0, two = 0, decided = 0, eligible = 0;
+  int touched = 0, two = 0, decided = 0, eligible = 0, decided_large = 0, eligible_large = 0;
   for (int q = 0; q < 40000; ++q) {
     Vec3 x(u(rng), u(rng), z(rng));
     const Vec3i& tri = m.t[q % m.t.size()];
@@ -343,10 +343,15 @@ TEST(OneContactPerPatch, FlatCellShortcutEqualsTheGeneralPath) {
     // edge), any other, or a dead one. The answer must not change; where the triangle still holds
     // the contact over flat cells it decides.
     if (!ta.empty()) {
-      const bool small = q % 4 == 0 && r < a.grid().cell_size() / 3.0;  // inside a cell's 3 x 3 x 3 block
+      // Spheres at random spots, of less than a third of a cell (inside a cell's 3 x 3 x 3 block)
+      // or larger than a cell (in a coarser level's block).
+      const bool small = q % 4 == 0 && r < a.grid().cell_size() / 3.0;
+      const bool large = q % 4 == 0 && r > a.grid().cell_size();
       const bool d = expect_same_after(a, x, r, ta[0].feature, ta);
       eligible += small;
       decided += small && d;
+      eligible_large += large;
+      decided_large += large && d;
     }
     const int64_t other = (ta.empty() ? q : ta[0].feature + 1 + q % 3) % int64_t(m.t.size());
     expect_same_after(a, x, r, other, ta);
@@ -355,6 +360,9 @@ TEST(OneContactPerPatch, FlatCellShortcutEqualsTheGeneralPath) {
   EXPECT_GT(touched, 5000);
   EXPECT_GT(two, 100);  // spheres reaching across the slot touch both rims
   EXPECT_GT(decided, eligible / 2) << decided << " of " << eligible;
+  // Large spheres over this small floor mostly reach its rims, its walls or the slot (about a fifth
+  // reach only flat cells).
+  EXPECT_GT(decided_large, eligible_large / 10) << decided_large << " of " << eligible_large;
 }
 
 // The named spots of the issue: a face centre, an edge midpoint and a vertex, on 2 and on 20,000
