@@ -24,7 +24,9 @@ uint16_t quant_up(double u) { return static_cast<uint16_t>(std::clamp(std::ceil(
 
 // Area of the part of the 2D triangle (p0, p1, p2) inside the rectangle [lo, hi] (Sutherland and
 // Hodgman 1974 clipping against the four sides, then the shoelace formula).
-double clipped_area(const double (*tri)[2], const double lo[2], const double hi[2]) {
+// With bounds: the clipped part's bounding rectangle is grown to hold it (bounds: u_lo, u_hi, v_lo,
+// v_hi; a crossing point lies exactly on its side).
+double clipped_area(const double (*tri)[2], const double lo[2], const double hi[2], double* bounds = nullptr) {
   double poly[16][2], next[16][2];
   int n = 3;
   for (int k = 0; k < 3; ++k) {
@@ -64,6 +66,11 @@ double clipped_area(const double (*tri)[2], const double lo[2], const double hi[
     const double* q0 = poly[k];
     const double* q1 = poly[(k + 1) % n];
     area2 += q0[0] * q1[1] - q1[0] * q0[1];
+    if (bounds)
+      for (int a = 0; a < 2; ++a) {
+        bounds[2 * a] = std::min(bounds[2 * a], q0[a]);
+        bounds[2 * a + 1] = std::max(bounds[2 * a + 1], q0[a]);
+      }
   }
   return 0.5 * std::abs(area2);
 }
@@ -135,6 +142,9 @@ int TriangleGrid::create(int level, int64_t i, int64_t j, int64_t k) {
   node.level = level;
   node.flat_axis = -1;
   node.flat_hood = 0;
+  node.plane_axis = -1;
+  node.plane_hood = 0;
+  node.plane_pairs = 0;
   node.flat_coord = 0.0;
   node.more.clear();
   for (int a = 0; a < 3; ++a) {
@@ -157,6 +167,9 @@ void TriangleGrid::destroy(int level, int64_t i, int64_t j, int64_t k, int n) {
   nodes_[n].count = 0;
   nodes_[n].flat_axis = -1;
   nodes_[n].flat_hood = 0;
+  nodes_[n].plane_axis = -1;
+  nodes_[n].plane_hood = 0;
+  nodes_[n].plane_pairs = 0;
   std::vector<Entry>().swap(nodes_[n].more);
   if (!reserved) free_nodes_.push_back(n);
   --live_nodes_;
@@ -250,9 +263,9 @@ void TriangleGrid::recompute_box(int n, int level, const int64_t c[3]) {
 }
 
 void TriangleGrid::recompute_flat(int n, const int64_t c[3], Geometry geom) {
-  double plane = 0.0;
-  const int axis = flat_axis_of(nodes_[n], c, geom, plane);
-  set_flat(n, 0, c, axis, plane);
+  const CellPlane pl = plane_of(nodes_[n], c, geom);
+  set_flat(n, 0, c, pl.full ? pl.axis : -1, pl.coord);
+  set_plane(n, c, pl);
 }
 
 void TriangleGrid::set_flat(int n, int level, const int64_t c[3], int axis, double coord) {
@@ -264,13 +277,15 @@ void TriangleGrid::set_flat(int n, int level, const int64_t c[3], int axis, doub
 }
 
 void TriangleGrid::flat_changed(int level, const int64_t c[3]) {
-  // The hoods of the cell's level around it (its own included) read its flag and its presence.
+  // The masks of the cell's level around it (its own included) read its flags and its presence.
   for (int64_t i = c[0] - 1; i <= c[0] + 1; ++i)
     for (int64_t j = c[1] - 1; j <= c[1] + 1; ++j)
       for (int64_t k = c[2] - 1; k <= c[2] + 1; ++k) {
         const int n = find_cell(level, i, j, k);
         const int64_t d[3] = {i, j, k};
-        if (n >= 0) nodes_[n].flat_hood = hood_of(n, level, d);
+        if (n < 0) continue;
+        if (level == 0) plane_masks(n, d, nodes_[n].plane_hood, nodes_[n].plane_pairs);
+        else nodes_[n].flat_hood = hood_of(n, level, d);
       }
   // So does its parent's flag (set_flat goes on up while a flag changes).
   if (level + 1 >= levels_) return;
@@ -316,18 +331,19 @@ uint32_t TriangleGrid::hood_of(int n, int level, const int64_t c[3]) const {
   return mask;
 }
 
-int TriangleGrid::flat_axis_of(const Node& node, const int64_t c[3], Geometry geom, double& plane) const {
-  if (node.count == 0) return -1;
+TriangleGrid::CellPlane TriangleGrid::plane_of(const Node& node, const int64_t c[3], Geometry geom) const {
+  CellPlane pl;
+  if (node.count == 0) return pl;
   // The axis along which the first triangle is flat (all three corners share that coordinate).
   const TriangleCorners& g0 = geom(node.entry(0).tri);
   int axis = -1;
   for (int a = 0; a < 3; ++a)
     if (g0.a[a] == g0.b[a] && g0.b[a] == g0.c[a]) {
-      if (axis >= 0) return -1;  // flat along two axes: degenerate
+      if (axis >= 0) return pl;  // flat along two axes: degenerate
       axis = a;
     }
-  if (axis < 0) return -1;
-  plane = g0.a[axis];
+  if (axis < 0) return pl;
+  const double plane = g0.a[axis];
   const int u = (axis + 1) % 3, v = (axis + 2) % 3;
   const double s = h_;
   const double lo[2] = {origin_[u] + double(c[u]) * s, origin_[v] + double(c[v]) * s};
@@ -335,17 +351,82 @@ int TriangleGrid::flat_axis_of(const Node& node, const int64_t c[3], Geometry ge
   // Every triangle in the plane first (cheap, and what usually fails), then the coverage.
   for (int e = 1; e < node.count; ++e) {
     const TriangleCorners& g = geom(node.entry(e).tri);
-    if (g.a[axis] != plane || g.b[axis] != plane || g.c[axis] != plane) return -1;
+    if (g.a[axis] != plane || g.b[axis] != plane || g.c[axis] != plane) return pl;
   }
+  const double inf = std::numeric_limits<double>::infinity();
+  double bounds[4] = {inf, -inf, inf, -inf};
   double covered = 0.0;
   for (int e = 0; e < node.count; ++e) {
     const TriangleCorners& g = geom(node.entry(e).tri);
     const double tri[3][2] = {{g.a[u], g.a[v]}, {g.b[u], g.b[v]}, {g.c[u], g.c[v]}};
-    covered += clipped_area(tri, lo, hi);
+    covered += clipped_area(tri, lo, hi, bounds);
   }
   // Covered exactly once (a manifold surface has no overlapping triangles); 1e-9: rounding of the
-  // clipped areas.
-  return std::abs(covered - s * s) > 1e-9 * s * s ? -1 : axis;
+  // clipped areas. Flat: the whole square; planar: the rectangle that bounds the covered part.
+  const double rect = bounds[1] > bounds[0] && bounds[3] > bounds[2] ? (bounds[1] - bounds[0]) * (bounds[3] - bounds[2]) : 0.0;
+  if (!(rect > 0.0) || std::abs(covered - rect) > 1e-9 * s * s) return pl;
+  pl.axis = axis;
+  pl.coord = plane;
+  pl.full = !(std::abs(covered - s * s) > 1e-9 * s * s);
+  for (int k = 0; k < 4; ++k) pl.cover[k] = bounds[k];
+  return pl;
+}
+
+void TriangleGrid::set_plane(int n, const int64_t c[3], const CellPlane& pl) {
+  Node& node = nodes_[n];
+  bool same = node.plane_axis == pl.axis;
+  if (same && pl.axis >= 0) {
+    same = node.plane_coord == pl.coord;
+    for (int k = 0; k < 4; ++k) same = same && node.cover[k] == pl.cover[k];
+  }
+  node.plane_axis = pl.axis;
+  node.plane_coord = pl.axis >= 0 ? pl.coord : 0.0;
+  for (int k = 0; k < 4; ++k) node.cover[k] = pl.axis >= 0 ? pl.cover[k] : 0.0;
+  if (!same && !bulk_) flat_changed(0, c);
+}
+
+void TriangleGrid::plane_masks(int n, const int64_t c[3], uint32_t& hood, uint64_t& pairs) const {
+  hood = 0;
+  pairs = 0;
+  const Node& node = nodes_[n];
+  const int axis = node.plane_axis;
+  if (axis < 0) return;
+  const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+  const double inf = std::numeric_limits<double>::infinity();
+  // The layer's 3 x 3 cells: present and planar in this plane, with their covers and clips (the
+  // cover's sides, open where it reaches its cell's side: a neighbour's cover may go on there).
+  bool planar[9] = {}, absent[9] = {};
+  double cover[9][4], clip[9][4];
+  for (int64_t i = -1; i <= 1; ++i)
+    for (int64_t j = -1; j <= 1; ++j)
+      for (int64_t k = -1; k <= 1; ++k) {
+        const int64_t d[3] = {c[0] + i, c[1] + j, c[2] + k}, off[3] = {i, j, k};
+        const int m = find_cell(0, d[0], d[1], d[2]);
+        const bool same = m >= 0 && nodes_[m].plane_axis == axis && nodes_[m].plane_coord == node.plane_coord;
+        if (off[axis] != 0) {
+          if (m < 0) hood |= uint32_t(1) << hood_bit(i, j, k);
+          continue;
+        }
+        if (m < 0 || same) hood |= uint32_t(1) << hood_bit(i, j, k);
+        const int q = int(3 * (off[u] + 1) + (off[v] + 1));
+        absent[q] = m < 0;
+        planar[q] = same;
+        if (!same) continue;
+        const double side[4] = {origin_[u] + double(d[u]) * h_, origin_[u] + double(d[u] + 1) * h_,
+                                origin_[v] + double(d[v]) * h_, origin_[v] + double(d[v] + 1) * h_};
+        for (int s = 0; s < 4; ++s) {
+          cover[q][s] = nodes_[m].cover[s];
+          clip[q][s] = cover[q][s] == side[s] ? (s % 2 == 0 ? -inf : inf) : cover[q][s];
+        }
+      }
+  auto inside = [&](int a, int b) {  // cover a within clip b
+    return cover[a][0] >= clip[b][0] && cover[a][1] <= clip[b][1] && cover[a][2] >= clip[b][2] && cover[a][3] <= clip[b][3];
+  };
+  for (int a = 0; a < 9; ++a)
+    for (int b = a + 1; b < 9; ++b) {
+      const bool ok = absent[a] || absent[b] || (planar[a] && planar[b] && inside(a, b) && inside(b, a));
+      if (ok) pairs |= uint64_t(1) << pair_bit(a, b);
+    }
 }
 
 void TriangleGrid::end_bulk(Geometry geom) {
@@ -358,7 +439,8 @@ void TriangleGrid::end_bulk(Geometry geom) {
       const int axis = flat_axis_from_children(l, c, plane);
       set_flat(n, l, c, axis, plane);
     });
-  for (int l = 0; l < levels_; ++l)
+  for_each_cell(0, [&](int n, const int64_t c[3]) { plane_masks(n, c, nodes_[n].plane_hood, nodes_[n].plane_pairs); });
+  for (int l = 1; l < levels_; ++l)
     for_each_cell(l, [&](int n, const int64_t c[3]) { nodes_[n].flat_hood = hood_of(n, l, c); });
   bulk_ = false;
 }
@@ -547,6 +629,7 @@ void TriangleGrid::update_flat(int n, const int64_t c[3], const TriangleCorners&
   // (recompute_flat would say the same after looking at them).
   if (!in_axis_plane(g)) {
     set_flat(n, 0, c, -1, 0.0);
+    set_plane(n, c, CellPlane());
     return;
   }
   recompute_flat(n, c, geom);
@@ -823,23 +906,45 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
   if (entry_count() != expected)
     return std::to_string(entry_count()) + " entries in the cells, " + std::to_string(expected) +
            " expected from the live triangles";
-  // Flat flags of every level-0 cell from its triangles, of every higher cell from its children
-  // (as audited just before), then every cell's hood (which reads the flags around it).
+  // Flat and planar flags of every level-0 cell from its triangles, flat flags of every higher cell
+  // from its children (as audited just before), then every cell's masks (which read the flags
+  // around it).
   std::string bad;
   for (int l = 0; l < levels_ && bad.empty(); ++l)
     for_each_cell(l, [&](int n, const int64_t c[3]) {
       const Node& node = nodes_[n];
       double plane = 0.0;
-      const int axis = l == 0 ? flat_axis_of(node, c, geom, plane) : flat_axis_from_children(l, c, plane);
+      int axis = -1;
+      const std::string where = "level-" + std::to_string(l) + " cell " + str(c[0], c[1], c[2]);
+      if (l == 0) {
+        const CellPlane pl = plane_of(node, c, geom);
+        axis = pl.full ? pl.axis : -1;
+        plane = pl.coord;
+        bool same = node.plane_axis == pl.axis && (pl.axis < 0 || node.plane_coord == pl.coord);
+        for (int k = 0; k < 4 && pl.axis >= 0; ++k) same = same && node.cover[k] == pl.cover[k];
+        if (bad.empty() && !same)
+          bad = where + ": planar axis " + std::to_string(node.plane_axis) + ", expected " + std::to_string(pl.axis) +
+                " (or another cover)";
+      } else {
+        axis = flat_axis_from_children(l, c, plane);
+      }
       if (bad.empty() && (axis != node.flat_axis || (axis >= 0 && plane != node.flat_coord)))
-        bad = "level-" + std::to_string(l) + " cell " + str(c[0], c[1], c[2]) + ": flat axis " +
-              std::to_string(node.flat_axis) + ", expected " + std::to_string(axis);
+        bad = where + ": flat axis " + std::to_string(node.flat_axis) + ", expected " + std::to_string(axis);
     });
   for (int l = 0; l < levels_ && bad.empty(); ++l)
     for_each_cell(l, [&](int n, const int64_t c[3]) {
-      if (bad.empty() && nodes_[n].flat_hood != hood_of(n, l, c))
-        bad = "level-" + std::to_string(l) + " cell " + str(c[0], c[1], c[2]) + ": flat hood " +
-              std::to_string(nodes_[n].flat_hood) + ", expected " + std::to_string(hood_of(n, l, c));
+      if (!bad.empty()) return;
+      const std::string where = "level-" + std::to_string(l) + " cell " + str(c[0], c[1], c[2]);
+      if (l == 0) {
+        uint32_t hood;
+        uint64_t pairs;
+        plane_masks(n, c, hood, pairs);
+        if (nodes_[n].plane_hood != hood || nodes_[n].plane_pairs != pairs)
+          bad = where + ": plane masks " + std::to_string(nodes_[n].plane_hood) + "/" +
+                std::to_string(nodes_[n].plane_pairs) + ", expected " + std::to_string(hood) + "/" + std::to_string(pairs);
+      } else if (nodes_[n].flat_hood != hood_of(n, l, c)) {
+        bad = where + ": flat hood " + std::to_string(nodes_[n].flat_hood) + ", expected " + std::to_string(hood_of(n, l, c));
+      }
     });
   return bad;
 }

@@ -147,11 +147,13 @@ class TriangleGrid {
   FlatQuery query_flat(const Vec3& x, double r, int* ids, int& nids, int max_ids, int& axis, double& coord,
                        Prefetch&& prefetch) const;
   size_t flat_cell_count() const;
-  // flat_around: true when, at the finest level whose 3 x 3 x 3 block around the cell holding p (a
-  // point of the plane `plane` along axis) holds the ball (x, r) with the slack of query_flat, that
-  // cell is flat in this plane and every cell of the block that the ball's box reaches is absent or
-  // flat in the same plane. query_flat would then find only flat level-0 cells of this plane: the
-  // surface inside the ball is a disk of it. O(1): one cell is read.
+  // flat_around: true when the surface inside the ball (x, r), with the slack of query_flat, is a
+  // convex part of the plane `plane` along axis (p: a point of it): take the finest level whose
+  // 3 x 3 x 3 block around the cell holding p holds the ball's box. At level 0, the cells the box
+  // reaches in p's layer are absent or planar in this plane with pairwise compatible covers, and
+  // those in other layers absent (planar_around); above, that cell is flat in this plane and every
+  // cell of its block that the box reaches is absent or flat in the same plane (then every level-0
+  // cell the ball reaches is absent or flat in it). O(1): one cell is read.
   bool flat_around(const Vec3& p, int axis, double plane, const Vec3& x, double r) const {
     if (live_nodes_ == 0) return false;
     // Twice query_flat's slack: its clipped ball box (whose half-width is a rounded root of the
@@ -178,6 +180,7 @@ class TriangleGrid {
       const int n = find_cell(level, c[0], c[1], c[2]);
       if (n < 0) return false;
       const Node& node = nodes_[n];
+      if (level == 0) return planar_around(node, axis, plane, lo, hi);
       if (node.flat_axis != axis || node.flat_coord != plane) return false;
       for (int64_t i = lo[0]; i <= hi[0]; ++i)
         for (int64_t j = lo[1]; j <= hi[1]; ++j)
@@ -187,8 +190,10 @@ class TriangleGrid {
     }
     return false;
   }
-  // The bit of the cell at offset (i, j, k), each in -1 .. 1, in a flat_hood mask.
+  // The bit of the cell at offset (i, j, k), each in -1 .. 1, in a flat_hood or plane_hood mask.
   static int hood_bit(int64_t i, int64_t j, int64_t k) { return int((i + 1) * 9 + (j + 1) * 3 + (k + 1)); }
+  // The bit of a pair q < q' of the 3 x 3 cells of a layer (q = 3 (du + 1) + (dv + 1)) in plane_pairs.
+  static int pair_bit(int q, int q2) { return q * (17 - q) / 2 + (q2 - q - 1); }
 
   // Statistics (tests, benchmarks).
   size_t cell_count(int level) const;
@@ -226,8 +231,20 @@ class TriangleGrid {
     // plane, and the flat children cover the cell's square (the surface inside is that square).
     double flat_coord = 0.0;     // flat cells: the plane's coordinate along flat_axis
     int32_t flat_axis = -1;      // axis of a flat cell, else -1
-    uint32_t flat_hood = 0;      // flat cells: bit hood_bit(d) set for each cell d of the same level
-                                 // in its 3 x 3 x 3 block that is absent or flat in the same plane
+    uint32_t flat_hood = 0;      // level > 0, flat cells: bit hood_bit(d) set for each cell d of the
+                                 // same level in its 3 x 3 x 3 block that is absent or flat in the
+                                 // same plane
+    // Planar cells (level 0): every triangle listed lies in one axis plane and they cover exactly
+    // once a rectangle of the cell's square (all of it for a flat cell; a floor's rim cell holds
+    // the part inside the rim). See plane_masks.
+    int32_t plane_axis = -1;     // axis of a planar cell, else -1
+    uint32_t plane_hood = 0;     // bit hood_bit(d): the cell d of the 3 x 3 x 3 block is absent, or
+                                 // (in this cell's layer of the plane) planar in the same plane
+    uint64_t plane_pairs = 0;    // bit pair_bit(q, q') for two cells of the layer's 3 x 3: the
+                                 // covers are compatible (each lies in the other's clip)
+    double plane_coord = 0.0;    // the plane's coordinate along plane_axis
+    double cover[4] = {0, 0, 0, 0};  // the covered rectangle: u_lo, u_hi, v_lo, v_hi, with u and v
+                                     // the axes after plane_axis in cyclic order
     Entry inl[kInline];          // level 0: entries 0 .. kInline-1
     std::vector<Entry> more;     // level 0: entries kInline ..
     const Entry& entry(int k) const { return k < kInline ? inl[k] : more[k - kInline]; }
@@ -243,6 +260,28 @@ class TriangleGrid {
       --count;
     }
   };
+  // flat_around at level 0: node is p's cell, lo .. hi the reached offsets (each in -1 .. 1).
+  // Covers that are pairwise compatible are the cells' parts of one convex set Q (the intersection
+  // of their clips), and no absent cell of the layer meets Q (a cover reaching a side would have
+  // registered its triangle in the cell beyond it): the surface inside the box is the box's part of
+  // Q, convex, and so is its part inside the ball.
+  static bool planar_around(const Node& node, int axis, double plane, const int64_t lo[3], const int64_t hi[3]) {
+    if (node.plane_axis != axis || node.plane_coord != plane) return false;
+    int layer[9], nl = 0;  // the reached cells of p's layer, as 3 (du + 1) + (dv + 1)
+    const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+    for (int64_t i = lo[0]; i <= hi[0]; ++i)
+      for (int64_t j = lo[1]; j <= hi[1]; ++j)
+        for (int64_t k = lo[2]; k <= hi[2]; ++k) {
+          if (!(node.plane_hood >> hood_bit(i, j, k) & 1u)) return false;
+          const int64_t d[3] = {i, j, k};
+          if (d[axis] == 0) layer[nl++] = int(3 * (d[u] + 1) + (d[v] + 1));
+        }
+    for (int a = 0; a < nl; ++a)
+      for (int b = a + 1; b < nl; ++b)
+        if (!(node.plane_pairs >> pair_bit(std::min(layer[a], layer[b]), std::max(layer[a], layer[b])) & 1u))
+          return false;
+    return true;
+  }
   struct Slot {
     uint64_t key;
     int32_t node;
@@ -343,12 +382,22 @@ class TriangleGrid {
   void flat_changed(int level, const int64_t c[3]);
   int flat_axis_from_children(int level, const int64_t c[3], double& plane) const;
   uint32_t hood_of(int n, int level, const int64_t c[3]) const;
+  // A level-0 cell's planar state from its triangles (axis -1: not planar), and whether it is flat.
+  struct CellPlane {
+    int axis = -1;
+    double coord = 0.0;
+    bool full = false;
+    double cover[4] = {0, 0, 0, 0};
+  };
+  CellPlane plane_of(const Node& node, const int64_t c[3], Geometry geom) const;
+  void set_plane(int n, const int64_t c[3], const CellPlane& pl);
+  // The plane_hood and plane_pairs of planar level-0 cell n at c, from the cells around it.
+  void plane_masks(int n, const int64_t c[3], uint32_t& hood, uint64_t& pairs) const;
   // Calls visit(node, c) for every cell of one level: level 0's dense block by position, the hashed
   // cells by key.
   template <class Visit>
   void for_each_cell(int level, Visit&& visit) const;
-  // The flat axis of a level-0 cell's contents (and the plane's coordinate), or -1.
-  int flat_axis_of(const Node& node, const int64_t c[3], Geometry geom, double& plane) const;
+
   // The flat bookkeeping of level-0 cell n after its triangle t changed to corners g (t stays in
   // the cell): O(1) when t lies in no axis-aligned plane (the cell cannot be flat), else exact.
   void update_flat(int n, const int64_t c[3], const TriangleCorners& g, Geometry geom);

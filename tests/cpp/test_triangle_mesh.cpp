@@ -724,6 +724,77 @@ int expect_contacts_as_fresh(const TriangleMesh& a, const std::vector<int>& move
 
 }  // namespace
 
+// The shortcut from the last step's triangle at a floor's rims, where the cells are partly covered
+// (planar, not flat), and at the inner corner of an L-shaped floor, where rectangles of single
+// cells make a surface that is not convex: the contacts of touches() told the triangle equal the
+// general path's bit for bit, for an L cut from a full floor (flags kept through the removals) and
+// for one built as an L; the shortcut decides at the straight rims. The L's inner corner lies on
+// a cell corner in the second floor (cell size chosen for it), so its cells are each covered by a
+// rectangle.
+TEST(OneContactPerPatch, ShortcutAtRimsAndInnerCornersEqualsTheGeneralPath) {
+  const int n = 40;
+  Arrays full = flat_square(n, 1.0, 0, 0, 0.0, true);
+  auto in_notch = [n](int t) { const int sq = t / 2, i = sq % n, j = sq / n; return i >= n / 2 && j >= n / 2; };
+  Arrays l_shape = full;
+  l_shape.t.clear();
+  for (int t = 0; t < int(full.t.size()); ++t)
+    if (!in_notch(t)) l_shape.t.push_back(full.t[t]);
+  TriangleMeshOptions general, aligned;
+  general.flat_cells = false;
+  aligned.cell_size_m = 0.5 / (8.0 - 0.381966);  // a cell corner at (0.5, 0.5): the inner corner
+  TriangleMesh cut(full.v, full.t), built(l_shape.v, l_shape.t, aligned), reference(l_shape.v, l_shape.t, general);
+  for (int t = 0; t < int(full.t.size()); ++t)
+    if (in_notch(t)) cut.remove_triangle(t);
+  ASSERT_EQ(audit(cut), "");
+  ASSERT_EQ(audit(built), "");
+  std::vector<int> cut_id;  // l_shape's triangle -> its id in `cut`
+  for (int t = 0; t < int(full.t.size()); ++t)
+    if (!in_notch(t)) cut_id.push_back(t);
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<double> u(-0.05, 1.05), f(0.05, 0.95), lr(-2.3, -1.0);
+  int touched = 0, decided = 0;
+  for (int q = 0; q < 20000; ++q) {
+    const double r = std::pow(10.0, lr(rng));
+    Vec3 x(u(rng), u(rng), r * f(rng));
+    if (q % 3 == 1) x.head<2>() = Vec3(0.5, 0.5, 0.0).head<2>() + 3.0 * r * Vec3(f(rng) - 0.5, f(rng) - 0.5, 0).head<2>();
+    if (q % 3 == 2) x[q % 2] = (q % 4 < 2 ? 0.0 : 1.0) + r * (f(rng) - 0.5);  // by an outer rim
+    const auto expected = query(reference, x, r);
+    touched += !expected.empty();
+    if (expected.empty()) continue;
+    const auto own = query(built, x, r);
+    ASSERT_EQ(own.size(), expected.size());
+    decided += expect_same_after(built, x, r, own[0].feature, expected);
+    expect_same_after(built, x, r, (own[0].feature + 1) % int64_t(l_shape.t.size()), expected);
+    // The cut floor names its triangles by their ids in the full floor.
+    std::vector<WallTouch> in_cut = expected;
+    for (WallTouch& w : in_cut) w.feature = cut_id[w.feature];
+    expect_same_after(cut, x, r, in_cut[0].feature, in_cut);
+  }
+  EXPECT_GT(touched, 5000);
+  EXPECT_GT(decided, touched / 4) << decided << " of " << touched;
+
+  // Two plates with a gap across a row of cell sides: each cell is covered by one rectangle, yet a
+  // sphere over the gap touches both plates (two patches), which the shortcut must leave to the
+  // search (the covers are not compatible: neither lies in the other's clip).
+  Arrays plates = flat_square(10, 0.5, 0, 0, 0.0, true);  // [0, 0.5] x [0, 0.5] and [0, 0.5] x [0.52, 1.02]
+  twtest::append(plates, flat_square(10, 0.5, 0, 0.52, 0.0, true));
+  TriangleMeshOptions across;
+  across.cell_size_m = 0.51 / (8.0 - 0.381966);  // a row of cell sides at y = 0.51, in the gap
+  TriangleMesh two(plates.v, plates.t, across), two_reference(plates.v, plates.t, general);
+  ASSERT_EQ(audit(two), "");
+  int both = 0;
+  for (int q = 0; q < 4000; ++q) {
+    const double r = 0.012 + 0.03 * f(rng);
+    const Vec3 x(0.5 * u(rng), 0.51 + 0.04 * (f(rng) - 0.5), r * f(rng));
+    const auto expected = query(two_reference, x, r);
+    if (expected.empty()) continue;
+    both += expected.size() == 2;
+    expect_same_after(two, x, r, expected[0].feature, expected);
+    if (expected.size() == 2) expect_same_after(two, x, r, expected[1].feature, expected);
+  }
+  EXPECT_GT(both, 500);
+}
+
 // Pristine triangles of a flat floor lifted out of the plane and across cells (re-binned): erase
 // leaves the flags of the cells they come back to for their insertion to settle, and recomputes the
 // others. The audit recomputes every flag from scratch.
