@@ -264,16 +264,20 @@ void TriangleGrid::recompute_box(int n, int level, const int64_t c[3]) {
 
 void TriangleGrid::recompute_flat(int n, const int64_t c[3], Geometry geom) {
   const CellPlane pl = plane_of(nodes_[n], c, geom);
-  set_flat(n, 0, c, pl.full ? pl.axis : -1, pl.coord);
-  set_plane(n, c, pl);
+  set_cell_plane(n, c, pl);
 }
 
-void TriangleGrid::set_flat(int n, int level, const int64_t c[3], int axis, double coord) {
-  Node& node = nodes_[n];
+void TriangleGrid::set_cell_plane(int n, const int64_t c[3], const CellPlane& pl) {
+  const bool flat = assign_flat(nodes_[n], pl.full ? pl.axis : -1, pl.coord);
+  const bool planar = assign_plane(nodes_[n], pl);
+  if ((flat || planar) && !bulk_) flat_changed(0, c);
+}
+
+bool TriangleGrid::assign_flat(Node& node, int axis, double coord) {
   const bool same = node.flat_axis == axis && (axis < 0 || node.flat_coord == coord);
   node.flat_axis = axis;
   if (axis >= 0) node.flat_coord = coord;
-  if (!same && !bulk_) flat_changed(level, c);
+  return !same;
 }
 
 void TriangleGrid::flat_changed(int level, const int64_t c[3]) {
@@ -287,14 +291,14 @@ void TriangleGrid::flat_changed(int level, const int64_t c[3]) {
         if (level == 0) plane_masks(n, d, nodes_[n].plane_hood, nodes_[n].plane_pairs);
         else nodes_[n].flat_hood = hood_of(n, level, d);
       }
-  // So does its parent's flag (set_flat goes on up while a flag changes).
+  // So does its parent's flag (and so on up while a flag changes).
   if (level + 1 >= levels_) return;
   const int64_t pc[3] = {c[0] >> 1, c[1] >> 1, c[2] >> 1};
   const int p = find_cell(level + 1, pc[0], pc[1], pc[2]);
   if (p < 0) return;
   double plane = 0.0;
   const int axis = flat_axis_from_children(level + 1, pc, plane);
-  set_flat(p, level + 1, pc, axis, plane);
+  if (assign_flat(nodes_[p], axis, plane) && !bulk_) flat_changed(level + 1, pc);
 }
 
 int TriangleGrid::flat_axis_from_children(int level, const int64_t c[3], double& plane) const {
@@ -372,8 +376,7 @@ TriangleGrid::CellPlane TriangleGrid::plane_of(const Node& node, const int64_t c
   return pl;
 }
 
-void TriangleGrid::set_plane(int n, const int64_t c[3], const CellPlane& pl) {
-  Node& node = nodes_[n];
+bool TriangleGrid::assign_plane(Node& node, const CellPlane& pl) {
   bool same = node.plane_axis == pl.axis;
   if (same && pl.axis >= 0) {
     same = node.plane_coord == pl.coord;
@@ -382,7 +385,7 @@ void TriangleGrid::set_plane(int n, const int64_t c[3], const CellPlane& pl) {
   node.plane_axis = pl.axis;
   node.plane_coord = pl.axis >= 0 ? pl.coord : 0.0;
   for (int k = 0; k < 4; ++k) node.cover[k] = pl.axis >= 0 ? pl.cover[k] : 0.0;
-  if (!same && !bulk_) flat_changed(0, c);
+  return !same;
 }
 
 void TriangleGrid::plane_masks(int n, const int64_t c[3], uint32_t& hood, uint64_t& pairs) const {
@@ -437,7 +440,7 @@ void TriangleGrid::end_bulk(Geometry geom) {
     for_each_cell(l, [&](int n, const int64_t c[3]) {
       double plane = 0.0;
       const int axis = flat_axis_from_children(l, c, plane);
-      set_flat(n, l, c, axis, plane);
+      assign_flat(nodes_[n], axis, plane);
     });
   for_each_cell(0, [&](int n, const int64_t c[3]) { plane_masks(n, c, nodes_[n].plane_hood, nodes_[n].plane_pairs); });
   for (int l = 1; l < levels_; ++l)
@@ -628,8 +631,7 @@ void TriangleGrid::update_flat(int n, const int64_t c[3], const TriangleCorners&
   // A triangle in no axis-aligned plane keeps its cell from being flat whatever the others are
   // (recompute_flat would say the same after looking at them).
   if (!in_axis_plane(g)) {
-    set_flat(n, 0, c, -1, 0.0);
-    set_plane(n, c, CellPlane());
+    set_cell_plane(n, c, CellPlane());
     return;
   }
   recompute_flat(n, c, geom);

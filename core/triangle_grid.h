@@ -374,11 +374,11 @@ class TriangleGrid {
   // Sets node n's box to the union of its entries (level 0) or of its children's boxes.
   void recompute_box(int n, int level, const int64_t c[3]);
   void recompute_flat(int n, const int64_t c[3], Geometry geom);
-  // Every change of a cell's flat flag goes through set_flat, and every creation or removal of a
-  // cell through create and destroy: each then settles the flat_hood flags of the 27 cells of its
-  // level around it and the flat flag of its parent (outside bulk insertion, whose end_bulk settles
-  // them all).
-  void set_flat(int n, int level, const int64_t c[3], int axis, double coord);
+  // Every change of a cell's flat or planar state (set_cell_plane at level 0, the parent's update in
+  // flat_changed above) and every creation or removal of a cell (create, destroy) calls
+  // flat_changed: it settles the masks of the 27 cells of its level around it and the flat flag of
+  // its parent (outside bulk insertion, whose end_bulk settles them all). assign_*: true when the
+  // state changed.
   void flat_changed(int level, const int64_t c[3]);
   int flat_axis_from_children(int level, const int64_t c[3], double& plane) const;
   uint32_t hood_of(int n, int level, const int64_t c[3]) const;
@@ -390,7 +390,9 @@ class TriangleGrid {
     double cover[4] = {0, 0, 0, 0};
   };
   CellPlane plane_of(const Node& node, const int64_t c[3], Geometry geom) const;
-  void set_plane(int n, const int64_t c[3], const CellPlane& pl);
+  void set_cell_plane(int n, const int64_t c[3], const CellPlane& pl);
+  static bool assign_flat(Node& node, int axis, double coord);
+  static bool assign_plane(Node& node, const CellPlane& pl);
   // The plane_hood and plane_pairs of planar level-0 cell n at c, from the cells around it.
   void plane_masks(int n, const int64_t c[3], uint32_t& hood, uint64_t& pairs) const;
   // Calls visit(node, c) for every cell of one level: level 0's dense block by position, the hashed
