@@ -36,6 +36,10 @@ CASES = [
      {"wear.acceleration": 20.0, "walls[0].mode": "collapse"}, 5000, 4, 1),
     ("bar_compare", "meshes/compare/bar_compare.toml", {}, 2000, 3, 1),
     ("plate_compare", "meshes/compare/plate_compare.toml", {}, 2000, 3, 1),
+    # `tetwear bench peer`'s bed on its 2,048-triangle STL floor (written by the bench into a
+    # temporary folder), falling and settling: contacts crossing triangles and the floor's rim.
+    ("peer_stl2048_2048", "bench peer:stl2048_2048", {}, 4000, 5, 1),
+    ("peer_stl2048_2048_2threads", "bench peer:stl2048_2048", {}, 4000, 3, 2),
 ]
 
 
@@ -52,12 +56,23 @@ def state_digest(model) -> str:
     return h.hexdigest()[:24]
 
 
+def scene_path(scene_file: str, folder: Path) -> Path:
+    """A shipped scene's path, or ("bench peer:<case>") the scene `tetwear bench peer` writes."""
+    if scene_file.startswith("bench peer:"):
+        from tetwear.experiments.bench.peer import prepare
+        case = scene_file.split(":", 1)[1]
+        return prepare(folder, [case], settle=0, steps=0)[case][0]
+    return ROOT / scene_file
+
+
 def run_case(name, scene_file, overrides, steps, checkpoints, threads) -> list[str]:
+    import tempfile
     from tetwear.model.scene import Scene
-    scene = Scene.from_toml(ROOT / scene_file)
-    if overrides:
-        scene = scene.with_overrides(overrides)
-    model = scene.build(threads=threads)
+    with tempfile.TemporaryDirectory() as folder:
+        scene = Scene.from_toml(scene_path(scene_file, Path(folder)))
+        if overrides:
+            scene = scene.with_overrides(overrides)
+        model = scene.build(threads=threads)
     digests = []
     for _ in range(checkpoints):
         model.run_steps(steps)
