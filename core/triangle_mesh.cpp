@@ -415,7 +415,10 @@ void TriangleMesh::touches_near(const Vec3& x, double r, std::vector<WallTouch>&
   touches_general(x, r, out);
 }
 
-TriangleMesh::FlatFace TriangleMesh::flat_face(const Record& rec, int t, const Vec3& x, double r, WallTouch& w) const {
+// Flattened: GCC keeps closest_on_triangle out of line here, and inlining it takes 5 % off the
+// shortcut's query (70 to 66 ns in a loop over the peer bed's floor spheres); the same operations,
+// so the same bits.
+[[gnu::flatten]] TriangleMesh::FlatFace TriangleMesh::flat_face(const Record& rec, int t, const Vec3& x, double r, WallTouch& w) const {
   const TriangleCorners& g = rec.g;
   const ClosestOnTriangle c = closest_on_triangle(x, g.a, g.b, g.c);
   if (c.feature != TriFeature::Face) return FlatFace::Outside;
