@@ -132,7 +132,7 @@ class Simulation {
   // Wall contact histories, one small list per particle (kept in particle order).
   struct WallContactState {  // plain data: stored bit for bit in checkpoints
     int32_t wall;
-    int32_t feature;      // the wall's feature it touched at the last step (-1: out of int32's
+    int32_t feature = -1; // the wall's feature it touched at the last step (-1: out of int32's
                           // range), a hint for the next step's search (Wall::touches_after)
     Vec3 normal;          // world normal at the last step, to follow a patch across triangles
     ContactHistory history;
