@@ -39,7 +39,7 @@ bool HalfSpaceWall::may_reach(const Vec3& x_world, double reach) const {
   return true;
 }
 
-void HalfSpaceWall::touches(const Vec3& x_world, double r, std::vector<WallTouch>& out) const {
+void HalfSpaceWall::touches_after(const Vec3& x_world, double r, int64_t, std::vector<WallTouch>& out) const {
   if (faces_.size() == 1 && pose_is_identity()) {
     // The common case, a fixed plane: one signed distance.
     const HalfSpace& f = faces_[0];

@@ -17,7 +17,8 @@ class HalfSpaceWall final : public Wall {
  public:
   explicit HalfSpaceWall(std::vector<HalfSpace> faces);
   std::string kind() const override { return "half_spaces"; }
-  void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const override;
+  // No search to skip: `previous` is not used.
+  void touches_after(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const override;
   bool has_reach_test() const override { return true; }
   bool may_reach(const Vec3& x, double reach) const override;
   const std::vector<HalfSpace>& faces() const { return faces_; }

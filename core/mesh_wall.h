@@ -19,7 +19,6 @@ class MeshWall final : public Wall {
            const TriangleMeshOptions& options = TriangleMeshOptions());
 
   std::string kind() const override { return "mesh"; }
-  void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const override { touches_after(x, r, -1, out); }
   void touches_after(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const override;
   bool has_reach_test() const override { return true; }
   bool may_reach(const Vec3& x, double reach) const override { return mesh_.may_reach(pose_.to_body(x), reach); }

@@ -145,7 +145,7 @@ int TriangleGrid::create(int level, int64_t i, int64_t j, int64_t k) {
   node.plane_axis = -1;
   node.plane_hood = 0;
   node.plane_pairs = 0;
-  node.flat_coord = 0.0;
+  node.plane_coord = 0.0;
   node.more.clear();
   for (int a = 0; a < 3; ++a) {
     node.lo[a] = 1.0f;  // empty until grown
@@ -268,15 +268,21 @@ void TriangleGrid::recompute_flat(int n, const int64_t c[3], Geometry geom) {
 }
 
 void TriangleGrid::set_cell_plane(int n, const int64_t c[3], const CellPlane& pl) {
-  const bool flat = assign_flat(nodes_[n], pl.full ? pl.axis : -1, pl.coord);
-  const bool planar = assign_plane(nodes_[n], pl);
-  if ((flat || planar) && !bulk_) flat_changed(0, c);
+  Node& node = nodes_[n];
+  const int flat = pl.full ? pl.axis : -1;
+  bool same = node.flat_axis == flat && node.plane_axis == pl.axis && (pl.axis < 0 || node.plane_coord == pl.coord);
+  for (int k = 0; k < 4 && pl.axis >= 0; ++k) same = same && node.cover[k] == pl.cover[k];
+  node.flat_axis = flat;
+  node.plane_axis = pl.axis;
+  node.plane_coord = pl.axis >= 0 ? pl.coord : 0.0;
+  for (int k = 0; k < 4; ++k) node.cover[k] = pl.axis >= 0 ? pl.cover[k] : 0.0;
+  if (!same && !bulk_) flat_changed(0, c);
 }
 
 bool TriangleGrid::assign_flat(Node& node, int axis, double coord) {
-  const bool same = node.flat_axis == axis && (axis < 0 || node.flat_coord == coord);
+  const bool same = node.flat_axis == axis && (axis < 0 || node.plane_coord == coord);
   node.flat_axis = axis;
-  if (axis >= 0) node.flat_coord = coord;
+  if (axis >= 0) node.plane_coord = coord;
   return !same;
 }
 
@@ -312,8 +318,8 @@ int TriangleGrid::flat_axis_from_children(int level, const int64_t c[3], double&
     if (child.flat_axis < 0) return -1;
     if (axis < 0) {
       axis = child.flat_axis;
-      plane = child.flat_coord;
-    } else if (child.flat_axis != axis || child.flat_coord != plane) {
+      plane = child.plane_coord;
+    } else if (child.flat_axis != axis || child.plane_coord != plane) {
       return -1;
     }
     covered[o[(axis + 1) % 3]][o[(axis + 2) % 3]] = true;
@@ -329,7 +335,7 @@ uint32_t TriangleGrid::hood_of(int n, int level, const int64_t c[3]) const {
     for (int64_t j = -1; j <= 1; ++j)
       for (int64_t k = -1; k <= 1; ++k) {
         const int m = find_cell(level, c[0] + i, c[1] + j, c[2] + k);
-        if (m < 0 || (nodes_[m].flat_axis == node.flat_axis && nodes_[m].flat_coord == node.flat_coord))
+        if (m < 0 || (nodes_[m].flat_axis == node.flat_axis && nodes_[m].plane_coord == node.plane_coord))
           mask |= uint32_t(1) << hood_bit(i, j, k);
       }
   return mask;
@@ -340,12 +346,7 @@ TriangleGrid::CellPlane TriangleGrid::plane_of(const Node& node, const int64_t c
   if (node.count == 0) return pl;
   // The axis along which the first triangle is flat (all three corners share that coordinate).
   const TriangleCorners& g0 = geom(node.entry(0).tri);
-  int axis = -1;
-  for (int a = 0; a < 3; ++a)
-    if (g0.a[a] == g0.b[a] && g0.b[a] == g0.c[a]) {
-      if (axis >= 0) return pl;  // flat along two axes: degenerate
-      axis = a;
-    }
+  const int axis = plane_axis_of(g0);
   if (axis < 0) return pl;
   const double plane = g0.a[axis];
   const int u = (axis + 1) % 3, v = (axis + 2) % 3;
@@ -374,18 +375,6 @@ TriangleGrid::CellPlane TriangleGrid::plane_of(const Node& node, const int64_t c
   pl.full = !(std::abs(covered - s * s) > 1e-9 * s * s);
   for (int k = 0; k < 4; ++k) pl.cover[k] = bounds[k];
   return pl;
-}
-
-bool TriangleGrid::assign_plane(Node& node, const CellPlane& pl) {
-  bool same = node.plane_axis == pl.axis;
-  if (same && pl.axis >= 0) {
-    same = node.plane_coord == pl.coord;
-    for (int k = 0; k < 4; ++k) same = same && node.cover[k] == pl.cover[k];
-  }
-  node.plane_axis = pl.axis;
-  node.plane_coord = pl.axis >= 0 ? pl.coord : 0.0;
-  for (int k = 0; k < 4; ++k) node.cover[k] = pl.axis >= 0 ? pl.cover[k] : 0.0;
-  return !same;
 }
 
 void TriangleGrid::plane_masks(int n, const int64_t c[3], uint32_t& hood, uint64_t& pairs) const {
@@ -930,7 +919,7 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
       } else {
         axis = flat_axis_from_children(l, c, plane);
       }
-      if (bad.empty() && (axis != node.flat_axis || (axis >= 0 && plane != node.flat_coord)))
+      if (bad.empty() && (axis != node.flat_axis || (axis >= 0 && plane != node.plane_coord)))
         bad = where + ": flat axis " + std::to_string(node.flat_axis) + ", expected " + std::to_string(axis);
     });
   for (int l = 0; l < levels_ && bad.empty(); ++l)

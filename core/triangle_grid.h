@@ -95,6 +95,17 @@ class TriangleGrid {
       if (g.a[a] == g.b[a] && g.b[a] == g.c[a]) return true;
     return false;
   }
+  // The one axis along which all three corners share their coordinate, or -1 (none, or two: a
+  // triangle of zero area).
+  static int plane_axis_of(const TriangleCorners& g) {
+    int axis = -1;
+    for (int a = 0; a < 3; ++a)
+      if (g.a[a] == g.b[a] && g.b[a] == g.c[a]) {
+        if (axis >= 0) return -1;
+        axis = a;
+      }
+    return axis;
+  }
   // Starts loading what move(t, ...) reads first (callers moving many triangles prefetch ahead).
   void prefetch_placement(int t) const {
     if (static_cast<size_t>(t) < placement_.size()) {
@@ -181,7 +192,7 @@ class TriangleGrid {
       if (n < 0) return false;
       const Node& node = nodes_[n];
       if (level == 0) return planar_around(node, axis, plane, lo, hi);
-      if (node.flat_axis != axis || node.flat_coord != plane) return false;
+      if (node.flat_axis != axis || node.plane_coord != plane) return false;
       for (int64_t i = lo[0]; i <= hi[0]; ++i)
         for (int64_t j = lo[1]; j <= hi[1]; ++j)
           for (int64_t k = lo[2]; k <= hi[2]; ++k)
@@ -229,7 +240,8 @@ class TriangleGrid {
     // Flat cells. Level 0: every triangle listed lies in one axis plane and they cover the cell's
     // square in it exactly once (see query_flat). Level l > 0: every child is absent or flat in one
     // plane, and the flat children cover the cell's square (the surface inside is that square).
-    double flat_coord = 0.0;     // flat cells: the plane's coordinate along flat_axis
+    double plane_coord = 0.0;    // flat or planar cells: the coordinate of their plane along its
+                                 // axis (flat_axis; at level 0 plane_axis, which a flat cell shares)
     int32_t flat_axis = -1;      // axis of a flat cell, else -1
     uint32_t flat_hood = 0;      // level > 0, flat cells: bit hood_bit(d) set for each cell d of the
                                  // same level in its 3 x 3 x 3 block that is absent or flat in the
@@ -242,7 +254,6 @@ class TriangleGrid {
                                  // (in this cell's layer of the plane) planar in the same plane
     uint64_t plane_pairs = 0;    // bit pair_bit(q, q') for two cells of the layer's 3 x 3: the
                                  // covers are compatible (each lies in the other's clip)
-    double plane_coord = 0.0;    // the plane's coordinate along plane_axis
     double cover[4] = {0, 0, 0, 0};  // the covered rectangle: u_lo, u_hi, v_lo, v_hi, with u and v
                                      // the axes after plane_axis in cyclic order
     Entry inl[kInline];          // level 0: entries 0 .. kInline-1
@@ -374,11 +385,11 @@ class TriangleGrid {
   // Sets node n's box to the union of its entries (level 0) or of its children's boxes.
   void recompute_box(int n, int level, const int64_t c[3]);
   void recompute_flat(int n, const int64_t c[3], Geometry geom);
-  // Every change of a cell's flat or planar state (set_cell_plane at level 0, the parent's update in
-  // flat_changed above) and every creation or removal of a cell (create, destroy) calls
+  // Every change of a cell's flat or planar state (set_cell_plane at level 0, assign_flat for the
+  // parent in flat_changed) and every creation or removal of a cell (create, destroy) calls
   // flat_changed: it settles the masks of the 27 cells of its level around it and the flat flag of
-  // its parent (outside bulk insertion, whose end_bulk settles them all). assign_*: true when the
-  // state changed.
+  // its parent (outside bulk insertion, whose end_bulk settles them all). assign_flat: true when
+  // the flag changed.
   void flat_changed(int level, const int64_t c[3]);
   int flat_axis_from_children(int level, const int64_t c[3], double& plane) const;
   uint32_t hood_of(int n, int level, const int64_t c[3]) const;
@@ -391,8 +402,7 @@ class TriangleGrid {
   };
   CellPlane plane_of(const Node& node, const int64_t c[3], Geometry geom) const;
   void set_cell_plane(int n, const int64_t c[3], const CellPlane& pl);
-  static bool assign_flat(Node& node, int axis, double coord);
-  static bool assign_plane(Node& node, const CellPlane& pl);
+  static bool assign_flat(Node& node, int axis, double coord);  // level > 0
   // The plane_hood and plane_pairs of planar level-0 cell n at c, from the cells around it.
   void plane_masks(int n, const int64_t c[3], uint32_t& hood, uint64_t& pairs) const;
   // Calls visit(node, c) for every cell of one level: level 0's dense block by position, the hashed
@@ -633,8 +643,8 @@ TriangleGrid::FlatQuery TriangleGrid::query_flat(const Vec3& x, double r, int* i
         if (n.flat_axis < 0) return FlatQuery::General;
         if (axis < 0) {
           axis = n.flat_axis;
-          coord = n.flat_coord;
-        } else if (n.flat_axis != axis || n.flat_coord != coord) {
+          coord = n.plane_coord;
+        } else if (n.flat_axis != axis || n.plane_coord != coord) {
           return FlatQuery::General;
         }
       }
@@ -654,19 +664,12 @@ TriangleGrid::FlatQuery TriangleGrid::query_flat(const Vec3& x, double r, int* i
   frame(0, pc, base, size);
   const Vec3 u = (p - base) / size;
   const double tol = slack / size;
-  // The projection's box (tol either way) in the entries' 16-bit units, rounded outward: integer
-  // compares then keep every entry whose box holds it, and at most a quantum more, which the
-  // caller's triangle tests turn away as they would any triangle not holding the projection.
-  int32_t qlo[3], qhi[3];
-  for (int a = 0; a < 3; ++a) {
-    qlo[a] = static_cast<int32_t>(std::clamp(std::floor((u[a] - tol) * kQuant), -1.0, kQuant + 1.0));
-    qhi[a] = static_cast<int32_t>(std::clamp(std::ceil((u[a] + tol) * kQuant), -1.0, kQuant + 1.0));
-  }
   for (int e = 0; e < n.count; ++e) {
     const Entry& en = n.entry(e);
-    if ((en.hi[0] < qlo[0]) | (en.lo[0] > qhi[0]) | (en.hi[1] < qlo[1]) | (en.lo[1] > qhi[1]) |
-        (en.hi[2] < qlo[2]) | (en.lo[2] > qhi[2]))
-      continue;
+    bool inside = true;
+    for (int a = 0; a < 3 && inside; ++a)
+      inside = en.lo[a] * (1.0 / kQuant) - tol <= u[a] && u[a] <= en.hi[a] * (1.0 / kQuant) + tol;
+    if (!inside) continue;
     if (nids == max_ids) return FlatQuery::General;
     ids[nids++] = en.tri;
     prefetch(en.tri);

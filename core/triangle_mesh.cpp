@@ -144,9 +144,7 @@ void TriangleMesh::refresh_geometry(Record& rec) {
   // to its neighbours as well, so skipping it loses no contact.
   rec.degenerate = !(len > 1e-12 * longest2);
   rec.n = rec.degenerate ? Vec3::Zero() : Vec3(n / len);
-  rec.plane_axis = -1;
-  for (int a = 0; a < 3 && !rec.degenerate; ++a)
-    if (g.a[a] == g.b[a] && g.b[a] == g.c[a]) rec.plane_axis = static_cast<int8_t>(a);
+  rec.plane_axis = static_cast<int8_t>(rec.degenerate ? -1 : TriangleGrid::plane_axis_of(g));
 }
 
 double TriangleMesh::choose_cell_size() const {
@@ -443,11 +441,11 @@ void TriangleMesh::touches_near(const Vec3& x, double r, std::vector<WallTouch>&
 }
 
 bool TriangleMesh::touch_again(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
-  // The flat path's answer without its search: when the cells around the projection of x onto the
-  // previous triangle's plane are flat in that plane (one cell's flag says so), the flat path would
-  // take this branch and find the one triangle holding the projection by its margin, and no other
-  // triangle holds it (the disk is covered once). If previous is that triangle, its face test
-  // decides exactly as there; if it is not, the search runs.
+  // The search's answer without the search: when the surface the ball reaches is one convex piece
+  // of the previous triangle's plane (TriangleGrid::flat_around reads that from one cell's masks),
+  // every triangle it touches joins one patch whose deepest point is the projection of x, so a
+  // face contact held by the flat path's margin is the one contact. If previous holds the
+  // projection so, its face test decides exactly as the flat path's would; if not, the search runs.
   if (previous >= triangle_slots() || !alive_[previous]) return false;
   const int t = static_cast<int>(previous);
   const Record& rec = rec_[t];

@@ -71,12 +71,10 @@ class TriangleMesh {
   // Contact patches of a sphere (centre x, radius r, both in the body frame), one per contiguous
   // patch; feature = triangle id. Thread-safe. A sphere away from the mesh's box costs one inline
   // box test.
-  void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const {
-    if (r > 0.0 && grid_.reaches(x, r)) touches_near(x, r, out);
-  }
+  void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const { touches(x, r, -1, out); }
   // The same contacts, given the triangle this sphere touched at the last step (-1: none). Over a
   // flat part that triangle usually still holds the contact, and the grid confirms in O(1) that
-  // nothing else can (TriangleGrid::flat_around); otherwise this is touches().
+  // nothing else can (TriangleGrid::flat_around); otherwise the search runs.
   void touches(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
     if (!(r > 0.0 && grid_.reaches(x, r))) return;
     if (previous >= 0 && flat_cells_ && touch_again(x, r, previous, out)) return;
@@ -142,7 +140,7 @@ class TriangleMesh {
   static_assert(sizeof(Record) == 128, "a triangle record is two cache lines");
 
   void touches_near(const Vec3& x, double r, std::vector<WallTouch>& out) const;
-  // The shortcut over flat cells, for one triangle of the flat disk under the sphere.
+  // The flat path's face test of one triangle (touches_near's flat branch and touch_again).
   enum class FlatFace { Touch, OutOfReach, Outside, Undecided };
   FlatFace flat_face(const Record& rec, int t, const Vec3& x, double r, WallTouch& w) const;
 

@@ -56,13 +56,12 @@ class Wall {
   bool pose_is_identity() const { return pose_identity_; }
 
   // Appends the contact patches of a sphere centred at x (world) with radius r: at most one per
-  // contiguous patch. Must be thread-safe (called concurrently for different spheres).
-  virtual void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const = 0;
-  // The same contacts, for a sphere whose contact with this wall at the last step was on feature
-  // `previous` (-1: none): a hint that lets a wall skip its search, never a change of the result.
-  virtual void touches_after(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
-    touches(x, r, out);
-  }
+  // contiguous patch. Must be thread-safe (called concurrently for different spheres). previous:
+  // the feature this sphere touched on this wall at the last step (-1: none), a hint that lets a
+  // wall skip its search (the triangle-mesh walls do), never a change of the result.
+  virtual void touches_after(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const = 0;
+  // The same without a hint.
+  void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const { touches_after(x, r, -1, out); }
 
   // Neighbour candidates. The simulation keeps, per particle, the walls that may touch it before the
   // next neighbour-list rebuild, and queries only those; what it needs from a wall is below. A wall

@@ -153,7 +153,6 @@ class TetWall : public Wall {
   TetWall& operator=(const TetWall&) = delete;
 
   std::string kind() const override { return "tet"; }
-  void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const override { touches_after(x, r, -1, out); }
   void touches_after(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const override;
   bool has_reach_test() const override { return true; }
   bool may_reach(const Vec3& x, double reach) const override {
