@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -333,7 +334,9 @@ double Simulation::pair_forces_as() {
         // Branch-free: whether a listed pair touches is a coin toss the branch predictor loses.
         // Every entry is written at slot `used`, which only a touching one keeps.
         const bool touches = !(dist2 >= rs * rs);  // a NaN distance touches, and its NaN shows in the forces
-        if (touching[k] && !touches) {  // the pair separated: its springs relax (rare)
+        // One branch, on the rare event (`touching[k] && !touches` compiles to a branch on
+        // touching[k] first, a coin toss again).
+        if (touching[k] & static_cast<uint8_t>(!touches)) {  // the pair separated: its springs relax
           if constexpr (Law::kTangential) sliding[k] = Vec3::Zero();
           if constexpr (Law::kRolling) rolling[k] = Vec3::Zero();
           if constexpr (Law::kTorsion) torsion[k] = 0.0;
@@ -377,8 +380,14 @@ void Simulation::wall_contacts_of(size_t i, uint64_t candidates, const ContactPa
   next.clear();
   const Vec3 xi = P.position[i];
   const double ri = P.radius[i];
-  for (size_t w = 0; w < nwalls; ++w) {
-    if (w < tracked && !((candidates >> w) & 1)) continue;  // cannot reach i before the next rebuild
+  // The candidate walls in ascending order, then the walls past the lists' 64 (a wall the lists
+  // leave out cannot reach i before their next rebuild). Visiting the mask's set bits, not testing
+  // every wall's, spares a branch that the predictor loses on the particles along the bed's rim.
+  const uint64_t tracked_bits = tracked == 64 ? ~uint64_t(0) : (uint64_t(1) << tracked) - 1;
+  uint64_t listed = candidates & tracked_bits;
+  for (size_t untracked = tracked; listed != 0 || untracked < nwalls;) {
+    const size_t w = listed != 0 ? static_cast<size_t>(std::countr_zero(listed)) : untracked++;
+    listed &= listed - 1;
     s.touches.clear();
     int64_t previous = -1;  // this particle's feature on wall w at the last step: the search's hint
     for (const WallContactState& h : hist)
@@ -446,6 +455,18 @@ void Simulation::wall_contacts_of(size_t i, uint64_t candidates, const ContactPa
   hist.swap(next);
 }
 
+namespace {
+constexpr uint64_t kPlusZero = 0, kMinusZero = uint64_t(1) << 63;  // bit patterns of +0 and -0
+
+// v where keep is all ones, else the double whose bits are `neutral`. Bit masks, not a select: the
+// compiler turns `on ? v : 0.0` into a branch, which mispredicts on whether a pair touches.
+constexpr size_t kHistoryPrefetch = 8;  // particles ahead
+
+inline double kept_or(double v, uint64_t keep, uint64_t neutral) {
+  return std::bit_cast<double>((std::bit_cast<uint64_t>(v) & keep) | (neutral & ~keep));
+}
+}  // namespace
+
 // Per particle, in a fixed order: the reactions of the pairs where it is the partner, then its wall
 // contacts, then (kick_dt > 0) the second half kick of velocity Verlet, in the same pass.
 template <class Law>
@@ -486,6 +507,9 @@ void Simulation::particle_pass(double kick_dt, bool cull) {
     // with a validity rule gained under 1% (measured), not worth the state.
     if (half > 0.0) kick_factors(mass, inertia, half, first, last, kick_lin, kick_ang);
     for (size_t i = first; i < last; ++i) {
+      // A wall history is a small allocation of its own: fetch the one a few particles on while
+      // this particle's reactions are summed (a prefetch of an empty one's null is harmless).
+      if (i + kHistoryPrefetch < last) __builtin_prefetch(wall_history_[i + kHistoryPrefetch].data());
       Vec3 f = force[i];
       Vec3 t = torque[i];
       const uint32_t end = rstart[i + 1];
@@ -494,10 +518,11 @@ void Simulation::particle_pass(double kick_dt, bool cull) {
         // row. Branch-free (whether a pair touches is a coin toss for the branch predictor): a pair
         // that does not touch adds +0 to the force's difference and -0 to the torque's sum, which
         // leave every value as it is, zeros and their signs included.
-        const bool on = reaction_on[q];
+        const uint64_t keep = -static_cast<uint64_t>(reaction_on[q]);  // all ones where the pair touched
         const Vec3 r = reaction[q], rt = reaction_torque[q];
-        f -= Vec3(on ? r[0] : 0.0, on ? r[1] : 0.0, on ? r[2] : 0.0);
-        t += Vec3(on ? rt[0] : -0.0, on ? rt[1] : -0.0, on ? rt[2] : -0.0);
+        f -= Vec3(kept_or(r[0], keep, kPlusZero), kept_or(r[1], keep, kPlusZero), kept_or(r[2], keep, kPlusZero));
+        t += Vec3(kept_or(rt[0], keep, kMinusZero), kept_or(rt[1], keep, kMinusZero),
+                  kept_or(rt[2], keep, kMinusZero));
       }
       const uint64_t candidates = cull ? wall_candidates_.mask(i) : every_wall;
       if (candidates != 0 || walls_past_lists || !wall_history_[i].empty())
