@@ -16,14 +16,17 @@ namespace tw {
 namespace {
 
 // Estimated costs that split the force loops between threads (work_split.h), in units of one
-// neighbour-list entry out of contact, from the profile of a settled 10,240-sphere bed on a
-// triangle-mesh floor (docs/performance.md). Pair loop: a particle's own work 2, an entry 1, an
-// entry in contact (the Hertz-Mindlin kernel with its history) 10 more. Particle pass: a particle
-// (its loads, stores and kick) 1, a reverse entry 1, one in contact (its reaction's loads) 1 more,
-// a particle with a wall on its list (a wall query, usually one contact) 32. (With the contacts
-// in lanes a contact costs about 2.5 entries; shares cut at 2.5 and at 10 measured the same.)
-constexpr double kPairParticleCost = 2.0, kPairEntryCost = 1.0, kPairContactCost = 10.0;
-constexpr double kPassParticleCost = 1.0, kPassEntryCost = 1.0, kPassContactCost = 1.0, kWallListedCost = 32.0;
+// neighbour-list entry out of contact. Fitted on the settled 10,240-sphere peer bed (bench peer)
+// with an analytic and a triangle-mesh floor, so that the costs a one-thread run measures (cycle
+// counts over each half of the particles) split within 5% at both floors (docs/performance.md).
+// Pair loop: a particle's own work 3, an entry 1, an entry in contact (its layout and its lane of
+// the Hertz-Mindlin kernel) 10 more. Particle pass: a particle (its loads, stores and kick) 1, a
+// reverse entry 1, one in contact (its reaction's loads) 1 more, a particle with a wall on its
+// list 8 (the candidate walls' queries), and each contact it had at the last step with wall w 24
+// times w's contact_cost() (the contact's law, and the mesh walls' search: 3 against a plane's 1).
+constexpr double kPairParticleCost = 3.0, kPairEntryCost = 1.0, kPairContactCost = 10.0;
+constexpr double kPassParticleCost = 1.0, kPassEntryCost = 1.0, kPassContactCost = 1.0, kWallListedCost = 8.0,
+                 kWallContactCost = 24.0;
 
 // A wall feature as kept in a contact's state: the hint for the next step's search (-1 where it
 // does not fit; a hint of -1 only means a full search).
@@ -548,15 +551,19 @@ void Simulation::update_share_costs(bool cull) {
     for (uint32_t k = NL.start[i]; k < NL.start[i + 1]; ++k)
       if (NL.touching[k]) { ++own[i]; ++reverse[NL.partner[k]]; }
   const bool walls = !walls_.empty();
+  std::vector<double> contact_cost(walls_.size());
+  for (size_t w = 0; w < walls_.size(); ++w) contact_cost[w] = kWallContactCost * walls_[w]->contact_cost();
   c.pair.resize(n + 1);
   c.pass.resize(n + 1);
   c.pair[0] = c.pass[0] = 0.0;
   for (size_t i = 0; i < n; ++i) {
     const double pairs = NL.start[i + 1] - NL.start[i], rpairs = NL.rstart[i + 1] - NL.rstart[i];
     const bool listed = cull ? wall_candidates_.mask(i) != 0 : walls;  // without the lists every particle queries
+    double wall_cost = listed ? kWallListedCost : 0.0;
+    for (const WallContactState& h : wall_history_[i])
+      if (h.wall >= 0 && static_cast<size_t>(h.wall) < contact_cost.size()) wall_cost += contact_cost[h.wall];
     c.pair[i + 1] = c.pair[i] + kPairParticleCost + kPairEntryCost * pairs + kPairContactCost * own[i];
-    c.pass[i + 1] = c.pass[i] + kPassParticleCost + kPassEntryCost * rpairs + kPassContactCost * reverse[i] +
-                    (listed ? kWallListedCost : 0.0);
+    c.pass[i + 1] = c.pass[i] + kPassParticleCost + kPassEntryCost * rpairs + kPassContactCost * reverse[i] + wall_cost;
   }
   c.list_builds = neighbors_.builds;
   c.wall_builds = walls_built;

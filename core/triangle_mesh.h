@@ -47,6 +47,11 @@ struct TriangleMeshOptions {
 
 class TriangleMesh {
  public:
+  // A sphere's contact on a mesh costs about 3 of a plane's in the simulation's particle pass (the
+  // search and the law; measured on bench peer's settled bed): the walls built on a mesh report it
+  // as their Wall::contact_cost, for the split of particles between threads.
+  static constexpr double kContactCost = 3.0;
+
   TriangleMesh() = default;
   // Throws std::invalid_argument naming the first bad triangle or vertex.
   TriangleMesh(std::vector<Vec3> vertices, std::vector<Vec3i> triangles,

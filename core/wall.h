@@ -62,6 +62,9 @@ class Wall {
   virtual void touches_after(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const = 0;
   // The same without a hint.
   void touches(const Vec3& x, double r, std::vector<WallTouch>& out) const { touches_after(x, r, -1, out); }
+  // The time one contact with this wall takes in the particle pass (query and law), relative to an
+  // analytic wall's. Only the split of the particles between threads reads it, never a result.
+  virtual double contact_cost() const { return 1.0; }
 
   // Neighbour candidates. The simulation keeps, per particle, the walls that may touch it before the
   // next neighbour-list rebuild, and queries only those; what it needs from a wall is below. A wall
