@@ -61,7 +61,7 @@ def scene_path(scene_file: str, folder: Path) -> Path:
     if scene_file.startswith("bench peer:"):
         from tetwear.experiments.bench.peer import prepare
         case = scene_file.split(":", 1)[1]
-        return prepare(folder, [case], settle=0, steps=0)[case][0]
+        return prepare(folder, [case], settle=0, block_steps=0)[case][0]
     return ROOT / scene_file
 
 

@@ -22,7 +22,7 @@ pytest.importorskip("tetwear._core")
 from tetwear.experiments.bench import peer  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
-SPHERES, SETTLE, STEPS = 300, 300, 60
+SPHERES, SETTLE, STEPS, BLOCKS = 300, 300, 60, 3
 CASES = f"plane_{SPHERES},stl2048_{SPHERES}"
 
 
@@ -33,7 +33,7 @@ def tetwear_cli() -> str:
 
 def run_peer(tmp_path, *extra) -> subprocess.CompletedProcess:
     cmd = [tetwear_cli(), "bench", "peer", "--spheres", str(SPHERES), "--settle-steps", str(SETTLE),
-           "--steps", str(STEPS), "--cases", CASES, "--keep", str(tmp_path / "inputs"), *extra]
+           "--steps", str(STEPS), "--blocks", str(BLOCKS), "--cases", CASES, "--keep", str(tmp_path / "inputs"), *extra]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     return out
@@ -59,12 +59,15 @@ def test_json_names_each_figure_with_its_unit(json_run):
         assert fig[f"tetwear_particle_steps_per_s_{case}"] > 0
         assert fig[f"tetwear_settled_spheres_{case}"] == SPHERES
     assert fig["ratio_tetwear_cost_stl2048_over_plane_300"] > 0
-    assert fig["settle_steps"] == SETTLE and fig["timed_steps"] == STEPS
+    assert fig["settle_steps"] == SETTLE and fig["timed_steps"] == STEPS and fig["timed_blocks"] == BLOCKS
+    for case in CASES.split(","):   # the fastest block's rate, at least the whole run's
+        assert fig[f"tetwear_particle_steps_per_s_{case}"] >= fig[f"tetwear_particle_steps_per_s_whole_{case}"] > 0
     if fig["liggghts_ran"]:
         for case in CASES.split(","):
             assert fig[f"liggghts_particle_steps_per_s_{case}"] > 0
             assert fig[f"ratio_tetwear_over_liggghts_{case}"] == pytest.approx(
                 fig[f"tetwear_particle_steps_per_s_{case}"] / fig[f"liggghts_particle_steps_per_s_{case}"])
+            assert fig[f"liggghts_particle_steps_per_s_{case}"] >= fig[f"liggghts_particle_steps_per_s_whole_{case}"] > 0
     else:
         assert not any(k.startswith(("liggghts_particle", "ratio_tetwear_over")) for k in fig)
 
@@ -103,7 +106,7 @@ def test_the_liggghts_input_is_the_tetwear_scene(json_run):
     assert fixes["integr"] == ["nve/sphere"]
     pair = next(ln for ln in lines if ln[0] == "pair_style")
     assert pair[1:] == ["gran", "model", "hertz", "tangential", "history"]
-    assert [ln[1] for ln in lines if ln[0] == "run"] == [str(SETTLE), str(STEPS)]
+    assert [ln[1] for ln in lines if ln[0] == "run"] == [str(SETTLE)] + [str(STEPS // BLOCKS)] * BLOCKS
     assert float(next(ln for ln in lines if ln[0] == "timestep")[1]) == peer.DT_S
     assert float(next(ln for ln in lines if ln[0] == "neighbor")[1]) == peer.SKIN_M
     # The data file holds the same centres as the tetwear scene's sphere file.
@@ -124,6 +127,12 @@ def test_without_liggghts_it_says_so(tmp_path):
         out = run_peer(tmp_path, "--no-liggghts", "--cases", f"plane_{SPHERES}")
         assert "LIGGGHTS not run (--no-liggghts)" in out.stdout
     assert "tetwear alone" in out.stdout and "particle-steps/s" in out.stdout
+
+
+def test_bad_blocks_exit_2(tmp_path):
+    out = subprocess.run([tetwear_cli(), "bench", "peer", "--steps", "10", "--blocks", "11"], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 2 and "--blocks" in out.stderr
 
 
 def test_bad_case_exits_2(tmp_path):

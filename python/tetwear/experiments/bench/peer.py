@@ -7,9 +7,12 @@ z = 0 or a flat 2 x 2 m STL plate of 2,048 or 20,000 triangles, inside four plan
 
 The bench writes both codes' inputs into one folder: spheres.csv (the jittered lattice, the same
 centres for both), floor_<n>.stl, scene_<case>.toml (tetwear) and in_<case>.liggghts with
-spheres.data (LIGGGHTS). Each case settles for --settle-steps, then --steps are timed. The codes
-run one after the other, alternating which goes first from case to case, so both see the machine
-in the same state; each ratio is measured within one invocation. After settling, both codes report
+spheres.data (LIGGGHTS). Each case settles for --settle-steps, then --steps are timed in --blocks
+equal blocks, and each code's rate is that of its fastest block: on a shared machine a burst of
+other load slows some blocks, and the fastest is the least disturbed (the whole run's rates are
+reported too, as `..._whole_...`). The codes run one after the other, alternating which goes first
+from case to case, so both see the machine in the same state; each ratio is measured within one
+invocation. After settling, both codes report
 the bed's mean and top sphere height, translational kinetic energy and sphere-sphere contact count,
 so that a reader can check that both simulated the same bed.
 
@@ -56,6 +59,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser("peer", help="the same bed in tetwear and LIGGGHTS, interleaved (particle-steps/s, ratios)")
     p.add_argument("--settle-steps", type=int, default=20000, help="steps before timing (default 20000)")
     p.add_argument("--steps", type=int, default=20000, help="timed steps (default 20000)")
+    p.add_argument("--blocks", type=int, default=5,
+                   help="timed blocks the steps are split into; each code's fastest block counts (default 5)")
     p.add_argument("--spheres", default=",".join(map(str, SIZES)),
                    help="sphere counts, comma-separated (default 2048,10240; layers of 32 x 32, the last "
                         "one partial)")
@@ -148,7 +153,7 @@ def bed_figures_tetwear(sim) -> dict:
             "contacts": int(sim.stats().particle_contacts), "spheres": int(len(z))}
 
 
-def run_tetwear(scene_file: Path, threads: int, settle: int, steps: int) -> dict:
+def run_tetwear(scene_file: Path, threads: int, settle: int, block_steps: int, blocks: int) -> dict:
     from tetwear.model.scene import Scene
     model = Scene.from_toml(scene_file).build(threads=threads)
     model.run_steps(settle)
@@ -156,10 +161,12 @@ def run_tetwear(scene_file: Path, threads: int, settle: int, steps: int) -> dict
     # One thread: the engine steps in the calling thread, whose CPU time leaves out numpy's idle
     # BLAS threads; more threads: the process's.
     clock = time.thread_time if threads == 1 else time.process_time
-    t0, c0 = time.perf_counter(), clock()
-    model.run_steps(steps)
-    seconds, cpu = time.perf_counter() - t0, clock() - c0
-    return {"seconds": seconds, "cpu_seconds": cpu, "bed": bed, "spheres": bed["spheres"], "steps": steps}
+    timed = []
+    for _ in range(blocks):
+        t0, c0 = time.perf_counter(), clock()
+        model.run_steps(block_steps)
+        timed.append((time.perf_counter() - t0, clock() - c0))
+    return {"blocks": timed, "bed": bed, "spheres": bed["spheres"], "block_steps": block_steps}
 
 
 # --- LIGGGHTS ----------------------------------------------------------------------------------------
@@ -175,10 +182,11 @@ def write_liggghts_data(path: Path, centres: np.ndarray, top: float) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def liggghts_script(data_file: str, stl: str | None, settle: int, steps: int) -> str:
+def liggghts_script(data_file: str, stl: str | None, settle: int, block_steps: int, blocks: int) -> str:
     """The LIGGGHTS input of one case. The floor and the four side planes use the particles' material
-    (type 1). Both runs print thermo once at their end: after settling, the bed's figures; the Loop
-    time of the second run is the timed one."""
+    (type 1). Every run prints thermo once at its end: after settling, the bed's figures; the Loop
+    times of the runs after it are the timed blocks."""
+    timed = "".join(f"run             {block_steps}\nshell           sleep {PAUSE_S}\n" for _ in range(blocks))
     floor = (f"fix floor all wall/gran model hertz tangential history primitive type 1 zplane 0.0"
              if stl is None else
              f"fix floormesh all mesh/surface file {stl} type 1\n"
@@ -217,10 +225,8 @@ thermo_modify   norm no lost ignore flush yes
 thermo          {max(settle, 1)}
 run             {settle}
 shell           sleep {PAUSE_S}
-thermo          {max(steps, 1)}
-run             {steps}
-shell           sleep {PAUSE_S}
-"""
+thermo          {max(block_steps, 1)}
+{timed}"""
 
 
 _THERMO_HEAD = re.compile(r"^\s*Step\s+Atoms\s+KinEng\s+(c_)?zmean\s+(c_)?ztop\s+(c_)?ncsum\s*$")
@@ -250,9 +256,9 @@ def _cpu_seconds(pid: int) -> float:
 PAUSE_S = 0.3   # the script sleeps this long after each run, while the bench reads its CPU time
 
 
-def run_liggghts(exe: str, script: Path, procs: int, settle: int, steps: int) -> dict:
-    """Runs one case. One process: the CPU time of the timed run is the process's CPU time when the
-    timed run's last thermo row reached the log minus that when the settling run's did (thermo_modify
+def run_liggghts(exe: str, script: Path, procs: int, settle: int, block_steps: int, blocks: int) -> dict:
+    """Runs one case. One process: the CPU time of a timed block is the process's CPU time when the
+    block's last thermo row reached the log minus that when the previous run's did (thermo_modify
     flush yes; the script sleeps PAUSE_S after each run, so the bench, polling every 5 ms, reads it
     while the process is idle). Two processes: elapsed time only (LIGGGHTS' Loop time)."""
     log = script.parent / f"log_{script.stem}_np{procs}.liggghts"
@@ -266,12 +272,12 @@ def run_liggghts(exe: str, script: Path, procs: int, settle: int, steps: int) ->
         cmd = [mpirun, *extra, "--oversubscribe", "-np", str(procs), *cmd]
     env = dict(os.environ, OMP_NUM_THREADS="1")
     screen = script.parent / f"screen_{script.stem}_np{procs}.txt"
-    marks = [re.compile(rf"^\s*{step}\s+\d+\s", re.M) for step in (settle, settle + steps)]
+    marks = [re.compile(rf"^\s*{settle + b * block_steps}\s+\d+\s", re.M) for b in range(blocks + 1)]
     cpu_marks: list[float] = []
     with open(screen, "w") as out:
         proc = subprocess.Popen(cmd, cwd=script.parent, stdout=out, stderr=subprocess.STDOUT, env=env)
         while proc.poll() is None:
-            if procs == 1 and len(cpu_marks) < 2:
+            if procs == 1 and len(cpu_marks) < len(marks):
                 try:
                     if marks[len(cpu_marks)].search(log.read_text(errors="replace")):
                         cpu_marks.append(_cpu_seconds(proc.pid))
@@ -280,15 +286,20 @@ def run_liggghts(exe: str, script: Path, procs: int, settle: int, steps: int) ->
             time.sleep(0.005)
     text = screen.read_text(errors="replace")
     parsed = parse_liggghts(text)
-    if proc.returncode != 0 or len(parsed["loops"]) < 2 or parsed["rows"][0] is None:
+    if proc.returncode != 0 or len(parsed["loops"]) < 1 + blocks or parsed["rows"][0] is None:
         tail = "\n".join(text.splitlines()[-15:])
         raise RuntimeError(f"liggghts failed on {script} (exit {proc.returncode}):\n{tail}")
-    seconds, _, nsteps, atoms = parsed["loops"][-1]
-    cpu = cpu_marks[1] - cpu_marks[0] if len(cpu_marks) == 2 else None
+    loops = parsed["loops"][1:1 + blocks]
+    atoms = loops[0][3]
+    if len(cpu_marks) == len(marks):
+        cpu = [b - a for a, b in zip(cpu_marks, cpu_marks[1:])]
+    else:
+        cpu = [None] * blocks
     row = parsed["rows"][0]   # thermo at the end of the settling run
     bed = {"mean_z_m": float(row[3]), "top_z_m": float(row[4]), "kinetic_energy_j": float(row[2]),
            "contacts": int(round(float(row[5]) / 2)), "spheres": int(row[1])}   # contact/atom counts each pair twice
-    return {"seconds": seconds, "cpu_seconds": cpu, "bed": bed, "spheres": atoms, "steps": nsteps}
+    return {"blocks": [(loop[0], c) for loop, c in zip(loops, cpu)], "bed": bed, "spheres": atoms,
+            "block_steps": loops[0][2]}
 
 
 # --- the bench ---------------------------------------------------------------------------------------
@@ -312,7 +323,7 @@ def parse_case(name: str) -> tuple[str, int, int]:
     return floor, int(n), cores
 
 
-def prepare(folder: Path, cases: list[str], settle: int, steps: int) -> dict:
+def prepare(folder: Path, cases: list[str], settle: int, block_steps: int, blocks: int = 1) -> dict:
     """Writes every case's inputs; returns {case: (tetwear scene file, LIGGGHTS script)}."""
     from tetwear.model.tomlwrite import dumps
     files, stls, beds = {}, {}, {}
@@ -333,7 +344,7 @@ def prepare(folder: Path, cases: list[str], settle: int, steps: int) -> dict:
         scene = folder / f"scene_{floor}_{n}.toml"
         scene.write_text(dumps(tetwear_scene(floor, n, beds[n], stl)))
         script = folder / f"in_{floor}_{n}.liggghts"
-        script.write_text(liggghts_script(f"spheres_{n}.data", stl.name if stl else None, settle, steps))
+        script.write_text(liggghts_script(f"spheres_{n}.data", stl.name if stl else None, settle, block_steps, blocks))
         files[name] = (scene, script)
     return files
 
@@ -347,8 +358,8 @@ def run(args) -> int:
         print(f"bench peer: --spheres: expected sphere counts >= 1 such as 2048,10240, got {args.spheres!r}",
               file=sys.stderr)
         return 2
-    if args.settle_steps < 0 or args.steps < 1:
-        print("bench peer: --settle-steps >= 0 and --steps >= 1 expected", file=sys.stderr)
+    if args.settle_steps < 0 or args.steps < 1 or not 1 <= args.blocks <= args.steps:
+        print("bench peer: --settle-steps >= 0, --steps >= 1 and 1 <= --blocks <= --steps expected", file=sys.stderr)
         return 2
     cases = [c.strip() for c in args.cases.split(",") if c.strip()] or case_names(sizes)
     for c in cases:
@@ -372,7 +383,8 @@ def run(args) -> int:
 
 
 def _run(args, cases, exe, folder: Path) -> int:
-    files = prepare(folder, cases, args.settle_steps, args.steps)
+    blocks, block_steps = args.blocks, args.steps // args.blocks   # timed: blocks x block_steps
+    files = prepare(folder, cases, args.settle_steps, block_steps, blocks)
     results = {}
     for k, name in enumerate(cases):
         floor, n, cores = parse_case(name)
@@ -381,30 +393,36 @@ def _run(args, cases, exe, folder: Path) -> int:
         res = {}
         for code in order:
             if code == "tetwear":
-                res[code] = run_tetwear(scene, cores, args.settle_steps, args.steps)
+                res[code] = run_tetwear(scene, cores, args.settle_steps, block_steps, blocks)
             elif exe is not None:
-                res[code] = run_liggghts(exe, script, cores, args.settle_steps, args.steps)
+                res[code] = run_liggghts(exe, script, cores, args.settle_steps, block_steps, blocks)
         results[name] = res
         # Progress on stderr: a full run takes many minutes; stdout stays one table or one JSON object.
-        done = ", ".join(f"{code} {r['seconds']:.3g} s" for code, r in res.items())
+        done = ", ".join(f"{code} {sum(b[0] for b in r['blocks']):.3g} s" for code, r in res.items())
         print(f"bench peer: {name} done ({done} elapsed for the timed steps)", file=sys.stderr, flush=True)
 
-    figures = {"liggghts_ran": exe is not None, "settle_steps": args.settle_steps, "timed_steps": args.steps,
-               "cpu_model": _cpu_model()}
+    figures = {"liggghts_ran": exe is not None, "settle_steps": args.settle_steps, "timed_steps": blocks * block_steps,
+               "timed_blocks": blocks, "cpu_model": _cpu_model()}
     if exe is not None:
         figures["liggghts_version"] = _liggghts_version(exe)
     rows = []
     for name, res in results.items():
         floor, n, cores = parse_case(name)
         for r in res.values():
-            work = r["spheres"] * r["steps"]
-            r["rate_wall"] = work / r["seconds"]
+            work = r["spheres"] * r["block_steps"]
+            seconds = [b[0] for b in r["blocks"]]
+            cpu = [b[1] for b in r["blocks"]]
+            r["rate_wall"] = work / min(seconds)
+            r["rate_wall_whole"] = work * len(seconds) / sum(seconds)
             # One core: CPU time of the process (robust on a shared machine); two: elapsed time.
-            r["rate"] = work / r["cpu_seconds"] if cores == 1 and r["cpu_seconds"] else r["rate_wall"]
+            by_cpu = cores == 1 and all(c for c in cpu)
+            r["rate"] = work / min(cpu) if by_cpu else r["rate_wall"]
+            r["rate_whole"] = work * len(cpu) / sum(cpu) if by_cpu else r["rate_wall_whole"]
         clock = "cpu" if cores == 1 else "wall"
         t = res["tetwear"]
         figures[f"tetwear_particle_steps_per_s_{name}"] = t["rate"]
         figures[f"tetwear_particle_steps_per_s_wall_{name}"] = t["rate_wall"]
+        figures[f"tetwear_particle_steps_per_s_whole_{name}"] = t["rate_whole"]
         figures[f"tetwear_ms_per_step_{clock}_{name}"] = 1e3 * t["spheres"] / t["rate"]
         label = f"{floor}, {n} spheres, " + ("2 threads / 2 procs" if cores == 2 else "1 core")
         if "liggghts" in res:
@@ -413,11 +431,14 @@ def _run(args, cases, exe, folder: Path) -> int:
                 raise RuntimeError(f"case {name}: LIGGGHTS kept {lg['spheres']} spheres, tetwear {t['spheres']}")
             figures[f"liggghts_particle_steps_per_s_{name}"] = lg["rate"]
             figures[f"liggghts_particle_steps_per_s_wall_{name}"] = lg["rate_wall"]
+            figures[f"liggghts_particle_steps_per_s_whole_{name}"] = lg["rate_whole"]
             figures[f"liggghts_ms_per_step_{clock}_{name}"] = 1e3 * lg["spheres"] / lg["rate"]
             figures[f"ratio_tetwear_over_liggghts_{name}"] = t["rate"] / lg["rate"]
             figures[f"ratio_tetwear_over_liggghts_wall_{name}"] = t["rate_wall"] / lg["rate_wall"]
+            figures[f"ratio_tetwear_over_liggghts_whole_{name}"] = t["rate_whole"] / lg["rate_whole"]
             rows.append((label, t["rate"], f"particle-steps/s ({clock}) tetwear; LIGGGHTS {lg['rate']:.3e}; "
-                         f"ratio {t['rate'] / lg['rate']:.2f} (wall clock {t['rate_wall'] / lg['rate_wall']:.2f})"))
+                         f"ratio {t['rate'] / lg['rate']:.2f} (wall clock {t['rate_wall'] / lg['rate_wall']:.2f}; "
+                         f"whole runs {t['rate_whole'] / lg['rate_whole']:.2f})"))
         else:
             rows.append((label, t["rate"], f"particle-steps/s ({clock}) tetwear"))
         for code, r in res.items():
@@ -443,7 +464,8 @@ def _run(args, cases, exe, folder: Path) -> int:
         title = "bench peer: LIGGGHTS not run (--no-liggghts): tetwear alone"
     else:
         title = f"bench peer: LIGGGHTS not found ({args.liggghts} not on PATH): tetwear alone"
-    title += f"; {args.settle_steps} steps settled, {args.steps} timed"
+    title += (f"; {args.settle_steps} steps settled, {blocks} x {block_steps} timed (rates: each code's fastest "
+              f"block)")
     report(title, rows, figures, args.json)
     return 0
 
