@@ -277,9 +277,11 @@ template <class Law>
 double Simulation::pair_forces_as() {
   const size_t n = particles_.size();
   const size_t npairs = neighbors_.partner.size();
-  pair_force_.resize(npairs);
-  pair_torque_j_.resize(npairs);
-  pair_on_.resize(npairs);
+  if (reactions_list_ != neighbors_.builds || pair_force_.size() != npairs) {
+    pair_force_.assign(npairs, Vec3::Zero());
+    pair_torque_j_.assign(npairs, Vec3::Constant(-0.0));
+    reactions_list_ = neighbors_.builds;
+  }
   const ContactParams cp = params_.contact;
   const ContactConstants kc = contact_k_;
   const double dt = dt_;
@@ -310,7 +312,6 @@ double Simulation::pair_forces_as() {
   auto cost_before = [pair_cost](size_t i) { return pair_cost[i]; };
   if (pair_chunks_.size() < static_cast<size_t>(params_.threads)) pair_chunks_.resize(params_.threads);
   const uint32_t* __restrict rslot = NL.rslot.data();
-  uint8_t* __restrict reaction_on = pair_on_.data();
   const PairArrays A{vel, omega, radius, mass, force, torque, reaction, reaction_torque, sliding, rolling, torsion, rslot};
 
   size_t contacts = 0;
@@ -343,9 +344,10 @@ double Simulation::pair_forces_as() {
           if constexpr (Law::kTangential) sliding[k] = Vec3::Zero();
           if constexpr (Law::kRolling) rolling[k] = Vec3::Zero();
           if constexpr (Law::kTorsion) torsion[k] = 0.0;
+          reaction[rslot[k]] = Vec3::Zero();  // and its reaction is neutral again (reactions_list_)
+          reaction_torque[rslot[k]] = Vec3::Constant(-0.0);
         }
         touching[k] = touches;
-        reaction_on[rslot[k]] = touches;
         PairLanes& L = C.lanes[used / kPairLanes];
         const int l = used % kPairLanes;
         C.particle[used] = static_cast<uint32_t>(i);
@@ -459,15 +461,7 @@ void Simulation::wall_contacts_of(size_t i, uint64_t candidates, const ContactPa
 }
 
 namespace {
-constexpr uint64_t kPlusZero = 0, kMinusZero = uint64_t(1) << 63;  // bit patterns of +0 and -0
-
-// v where keep is all ones, else the double whose bits are `neutral`. Bit masks, not a select: the
-// compiler turns `on ? v : 0.0` into a branch, which mispredicts on whether a pair touches.
-constexpr size_t kHistoryPrefetch = 8;  // particles ahead
-
-inline double kept_or(double v, uint64_t keep, uint64_t neutral) {
-  return std::bit_cast<double>((std::bit_cast<uint64_t>(v) & keep) | (neutral & ~keep));
-}
+constexpr size_t kHistoryPrefetch = 8;  // particles ahead: the wall history prefetched in the pass
 }  // namespace
 
 // Per particle, in a fixed order: the reactions of the pairs where it is the partner, then its wall
@@ -490,7 +484,6 @@ void Simulation::particle_pass(double kick_dt, bool cull) {
   const double* __restrict inertia = P.inertia.data();
   const uint8_t* __restrict fixed = P.fixed.data();
   const uint32_t* __restrict rstart = neighbors_.rstart.data();
-  const uint8_t* __restrict reaction_on = pair_on_.data();
   const Vec3* __restrict reaction = pair_force_.data();
   const Vec3* __restrict reaction_torque = pair_torque_j_.data();
   const double half = 0.5 * kick_dt;
@@ -518,14 +511,11 @@ void Simulation::particle_pass(double kick_dt, bool cull) {
       const uint32_t end = rstart[i + 1];
       for (uint32_t q = rstart[i]; q < end; ++q) {
         // The pair loop left the reactions in reverse-index order (NeighborList::rslot): read in a
-        // row. Branch-free (whether a pair touches is a coin toss for the branch predictor): a pair
-        // that does not touch adds +0 to the force's difference and -0 to the torque's sum, which
-        // leave every value as it is, zeros and their signs included.
-        const uint64_t keep = -static_cast<uint64_t>(reaction_on[q]);  // all ones where the pair touched
-        const Vec3 r = reaction[q], rt = reaction_torque[q];
-        f -= Vec3(kept_or(r[0], keep, kPlusZero), kept_or(r[1], keep, kPlusZero), kept_or(r[2], keep, kPlusZero));
-        t += Vec3(kept_or(rt[0], keep, kMinusZero), kept_or(rt[1], keep, kMinusZero),
-                  kept_or(rt[2], keep, kMinusZero));
+        // row, without a test (whether a pair touches is a coin toss for the branch predictor): a
+        // pair that does not touch holds +0 force and -0 torque (reactions_list_), which leave
+        // every value as it is, zeros and their signs included.
+        f -= reaction[q];
+        t += reaction_torque[q];
       }
       const uint64_t candidates = cull ? wall_candidates_.mask(i) : every_wall;
       if (candidates != 0 || walls_past_lists || !wall_history_[i].empty())
@@ -759,6 +749,7 @@ void Simulation::load_state(const std::vector<char>& bytes) {
   state_fields(*this, r);
   wall_candidates_.invalidate();  // not state: rebuilt at the next force evaluation
   share_cost_.list_builds = -1;   // nor the threads' shares
+  reactions_list_ = -1;           // nor the reaction columns
   const auto nh = r.get<uint64_t>();
   if (nh != particles_.size()) throw std::runtime_error("checkpoint is corrupt: wall history count");
   wall_history_.resize(nh);

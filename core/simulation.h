@@ -153,7 +153,11 @@ class Simulation {
   // NeighborList::rslot[k] of pair k): the force on i (minus it on j) and the torque on j, gathered
   // by j after the pair loop.
   std::vector<Vec3> pair_force_, pair_torque_j_;
-  std::vector<uint8_t> pair_on_;  // whether the pair touched, in the same order
+  // The neighbour-list build the reaction columns are laid out for (-1: none, or a checkpoint was
+  // loaded). Between builds a pair that does not touch holds the neutral reaction, +0 force and -0
+  // torque, which the partner's gather adds without a test: the pair loop writes the touching
+  // pairs' reactions and puts a separating pair's back to neutral.
+  int64_t reactions_list_ = -1;
   std::vector<double> kick_lin_, kick_ang_;  // per particle, half_dt / m and half_dt / I (not state)
   // Per-thread scratch of the lane-parallel pair loop (not state).
   std::vector<PairChunk> pair_chunks_;
