@@ -18,7 +18,8 @@ namespace {
 // Estimated costs that split the force loops between threads (work_split.h), in units of one
 // neighbour-list entry out of contact. Fitted on the settled 10,240-sphere peer bed (bench peer)
 // with an analytic and a triangle-mesh floor, so that the costs a one-thread run measures (cycle
-// counts over each half of the particles) split within 5% at both floors (docs/performance.md).
+// counts over each half of the particles) split within 1% (pair loop) and 8% (particle pass) at
+// both floors (docs/performance.md).
 // Pair loop: a particle's own work 3, an entry 1, an entry in contact (its layout and its lane of
 // the Hertz-Mindlin kernel) 10 more. Particle pass: a particle (its loads, stores and kick) 1, a
 // reverse entry 1, one in contact (its reaction's loads) 1 more, a particle with a wall on its
