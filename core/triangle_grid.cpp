@@ -270,13 +270,21 @@ void TriangleGrid::recompute_flat(int n, const int64_t c[3], Geometry geom) {
 void TriangleGrid::set_cell_plane(int n, const int64_t c[3], const CellPlane& pl) {
   Node& node = nodes_[n];
   const int flat = pl.full ? pl.axis : -1;
-  bool same = node.flat_axis == flat && node.plane_axis == pl.axis && (pl.axis < 0 || node.plane_coord == pl.coord);
-  for (int k = 0; k < 4 && pl.axis >= 0; ++k) same = same && node.cover[k] == pl.cover[k];
+  const bool same = node.flat_axis == flat && holds_plane(node, pl);
   node.flat_axis = flat;
   node.plane_axis = pl.axis;
   node.plane_coord = pl.axis >= 0 ? pl.coord : 0.0;
   for (int k = 0; k < 4; ++k) node.cover[k] = pl.axis >= 0 ? pl.cover[k] : 0.0;
   if (!same && !bulk_) flat_changed(0, c);
+}
+
+bool TriangleGrid::holds_plane(const Node& node, const CellPlane& pl) {
+  if (node.plane_axis != pl.axis) return false;
+  if (pl.axis < 0) return true;
+  if (node.plane_coord != pl.coord) return false;
+  for (int k = 0; k < 4; ++k)
+    if (node.cover[k] != pl.cover[k]) return false;
+  return true;
 }
 
 bool TriangleGrid::assign_flat(Node& node, int axis, double coord) {
@@ -911,9 +919,7 @@ std::string TriangleGrid::audit(Geometry geom, const std::vector<uint8_t>& live)
         const CellPlane pl = plane_of(node, c, geom);
         axis = pl.full ? pl.axis : -1;
         plane = pl.coord;
-        bool same = node.plane_axis == pl.axis && (pl.axis < 0 || node.plane_coord == pl.coord);
-        for (int k = 0; k < 4 && pl.axis >= 0; ++k) same = same && node.cover[k] == pl.cover[k];
-        if (bad.empty() && !same)
+        if (bad.empty() && !holds_plane(node, pl))
           bad = where + ": planar axis " + std::to_string(node.plane_axis) + ", expected " + std::to_string(pl.axis) +
                 " (or another cover)";
       } else {

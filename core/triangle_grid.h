@@ -159,14 +159,15 @@ class TriangleGrid {
                        Prefetch&& prefetch) const;
   size_t flat_cell_count() const;
   // flat_around: true when the surface inside the ball (x, r), with the slack of query_flat, is a
-  // convex part of the plane `plane` along axis (p: a point of it): take the finest level whose
+  // convex part of the plane through p normal to axis (coordinate p[axis]): take the finest level whose
   // 3 x 3 x 3 block around the cell holding p holds the ball's box. At level 0, the cells the box
   // reaches in p's layer are absent or planar in this plane with pairwise compatible covers, and
   // those in other layers absent (planar_around); above, that cell is flat in this plane and every
   // cell of its block that the box reaches is absent or flat in the same plane (then every level-0
   // cell the ball reaches is absent or flat in it). O(1): one cell is read.
-  bool flat_around(const Vec3& p, int axis, double plane, const Vec3& x, double r) const {
+  bool flat_around(const Vec3& p, int axis, const Vec3& x, double r) const {
     if (live_nodes_ == 0) return false;
+    const double plane = p[axis];
     // Twice query_flat's slack: its clipped ball box (whose half-width is a rounded root of the
     // squared reach) lies inside this one.
     const double reach = r + 2.0 * (pad_ + 1e-9 * r);
@@ -401,6 +402,8 @@ class TriangleGrid {
     double cover[4] = {0, 0, 0, 0};
   };
   CellPlane plane_of(const Node& node, const int64_t c[3], Geometry geom) const;
+  // Whether a level-0 cell's planar state (axis, plane, cover) is pl's.
+  static bool holds_plane(const Node& node, const CellPlane& pl);
   void set_cell_plane(int n, const int64_t c[3], const CellPlane& pl);
   static bool assign_flat(Node& node, int axis, double coord);  // level > 0
   // The plane_hood and plane_pairs of planar level-0 cell n at c, from the cells around it.

@@ -453,7 +453,7 @@ bool TriangleMesh::touch_again(const Vec3& x, double r, int64_t previous, std::v
   const int axis = rec.plane_axis;
   Vec3 p = x;
   p[axis] = rec.g.a[axis];
-  if (!grid_.flat_around(p, axis, p[axis], x, r)) return false;
+  if (!grid_.flat_around(p, axis, x, r)) return false;
   WallTouch w;
   const FlatFace f = flat_face(rec, t, x, r, w);
   if (f == FlatFace::Touch) out.push_back(w);
