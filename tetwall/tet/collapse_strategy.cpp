@@ -3,14 +3,18 @@
 //
 // Deferred moves (collapse_move_fraction f, default 1e-3; f = 0 moves at every update). A
 // face's debris waits ("pending", held in the balance) until some face's pending debris reaches f
-// of its element's original volume; the next update then moves all pending debris, and an update
-// where no face has ripened is skipped in O(1), as removal mode's idle updates are. Why: the cost
+// of its element's original volume; the next update then moves that face's debris and its
+// neighbours', and an update where no face has ripened is skipped in O(1), as removal mode's idle
+// updates are. Why: the cost
 // of a move (cubics over the tets around the moved nodes, validity checks around them) hardly
 // depends on how much debris it carries, so moving every touched face at every update made
 // collapse mode cost 6-18x removal at the thesis's wear rate, where each step's debris is tiny.
-// All pending faces move together, not only the ripe ones: a face moved alone sinks its nodes into
-// a spike among still neighbours, and on the thin plate such moves delayed the breakthrough and
-// left loops that opened and closed as holes. The default 1e-3 makes the thesis's slow wear cost
+// A move takes the ripe faces and the pending faces that share a node with one, not the ripe ones
+// alone: a face moved alone sinks its nodes into a spike among still neighbours, and on the thin
+// plate such moves delayed the breakthrough and left loops that opened and closed as holes. Pending
+// faces farther away wait until they ripen (when every pending face moved, faces left with a
+// little debris by earlier moves joined every move: 6.1 faces a move instead of 4.2 on `bench
+// wear`'s 5 mm floor at a = 1e6, and 25% more time there than at f = 0). The default 1e-3 makes the thesis's slow wear cost
 // what removal does while the surface lags the debris by a thousandth of an element; where an
 // update carries more (fast wear) every update moves, as at 0. Sub-iterations go on while some
 // face is ripe (update()). The surface lags the debris by less than f of an element per face
@@ -659,10 +663,32 @@ void CollapseStrategy::update(double time) {
     // triangle (`bench wear`, 5 mm floor at a = 1e6: 7.4 moves per update).
     if (std::none_of(pending_faces_.begin(), pending_faces_.end(), [&](int slot) { return ripe(slot); })) break;
 
+    // The faces of this move: the ripe ones and the pending faces that share a node with one (so
+    // that no ripe face sinks its nodes among still neighbours); pending faces farther away wait
+    // until they ripen themselves.
+    std::vector<int>& faces = scratch_faces_;
+    faces.clear();
+    if (near_mark_.size() != w_.nodes_.size()) near_mark_.assign(w_.nodes_.size(), 0);
+    std::vector<int>& near = scratch_near_;
+    near.clear();
+    for (int slot : pending_faces_) {
+      if (!ripe(slot)) continue;
+      for (int v : tet_face(w_.tets_[slot / 4], slot % 4))
+        if (!near_mark_[v]) {
+          near_mark_[v] = 1;
+          near.push_back(v);
+        }
+    }
+    for (int slot : pending_faces_) {
+      const Vec3i f = tet_face(w_.tets_[slot / 4], slot % 4);
+      if (ripe(slot) || near_mark_[f[0]] || near_mark_[f[1]] || near_mark_[f[2]]) faces.push_back(slot);
+    }
+    for (int v : near) near_mark_[v] = 0;
+
     // 1. Displacement field. Faces none of whose nodes may move wear by removal instead.
     std::vector<int> moved;
     bool diverted = false;
-    for (int slot : pending_faces_) {
+    for (int slot : faces) {
       const int t = slot / 4;
       const Vec3i f = tet_face(w_.tets_[t], slot % 4);
       bool movable = false;
@@ -701,7 +727,7 @@ void CollapseStrategy::update(double time) {
       continue;
     }
     double Q = 0.0;
-    for (int slot : pending_faces_) Q += pending_[slot];
+    for (int slot : faces) Q += pending_[slot];
     if (moved.empty() || !(Q > 0.0)) break;
     for (int v : moved) {
       double share = 0.0;
@@ -871,7 +897,7 @@ void CollapseStrategy::update(double time) {
     w_.removed_.add(got);
     ++moves_;
     const double keep = got >= Q ? 0.0 : (Q - got) / Q;
-    for (int slot : pending_faces_) pending_[slot] *= keep;
+    for (int slot : faces) pending_[slot] *= keep;
     if (got > Q) debt_ += got - Q;  // rounding (or the scale cap) overshoot: repaid like a debt
 
     // Degenerate tets leave, paying their remaining volume from the debris they carry.
