@@ -1,24 +1,22 @@
 // Collapse mode: instead of removing whole tets, the exposed nodes of the touched faces move inward
 // so that the volume the solid loses equals the debris; tets that degenerate are removed.
 //
-// Deferred moves (collapse_move_fraction f, default 1e-3; f = 0 moves at every update). A
-// face's debris waits ("pending", held in the balance) until some face's pending debris reaches f
-// of its element's original volume; the next update then moves that face's debris and its
-// neighbours', and an update where no face has ripened is skipped in O(1), as removal mode's idle
-// updates are. Why: the cost
-// of a move (cubics over the tets around the moved nodes, validity checks around them) hardly
-// depends on how much debris it carries, so moving every touched face at every update made
-// collapse mode cost 6-18x removal at the thesis's wear rate, where each step's debris is tiny.
-// A move takes the ripe faces and the pending faces that share a node with one, not the ripe ones
-// alone: a face moved alone sinks its nodes into a spike among still neighbours, and on the thin
-// plate such moves delayed the breakthrough and left loops that opened and closed as holes. Pending
-// faces farther away wait until they ripen (when every pending face moved, faces left with a
-// little debris by earlier moves joined every move: 6.1 faces a move instead of 4.2 on `bench
-// wear`'s 5 mm floor at a = 1e6, and 25% more time there than at f = 0). The default 1e-3 makes the thesis's slow wear cost
-// what removal does while the surface lags the debris by a thousandth of an element; where an
-// update carries more (fast wear) every update moves, as at 0. Sub-iterations go on while some
-// face is ripe (update()). The surface lags the debris by less than f of an element per face
-// (removal mode lags by up to one element).
+// Deferred moves (collapse_move_fraction f, default 1e-3; f = 0 moves at every update). A face's
+// debris waits ("pending", held in the balance) until its pending debris reaches f of its element's
+// original volume (it "ripens"); the next update then moves the ripe faces' debris and that of the
+// pending faces sharing a node with one, and an update where no face has ripened is skipped in
+// O(1), as removal mode's idle updates are. Why deferred: the cost of a move (cubics over the tets
+// around the moved nodes, validity checks around them) hardly depends on how much debris it
+// carries, so moving every touched face at every update made collapse mode cost 6-18x removal at
+// the thesis's wear rate, where each step's debris is tiny. Why the neighbours: a face moved alone
+// sinks its nodes into a spike among still neighbours, and on the thin plate such moves delayed
+// the breakthrough and left loops that opened and closed as holes. Why not every pending face: the
+// worn area's faces all pend, so each ripening moved all of them, and a move's cost grew with the
+// worn area (the thin plate at a = 1: 0.12 ms of update per step at 0.6 s, 0.047 ms with the
+// neighbours only; docs/collapse_mode.md, "A move takes the ripe faces and their neighbours").
+// The surface lags the debris by less than f of an element per face (removal mode lags by up to
+// one element); where an update carries more (fast wear) every update moves, as at 0.
+// Sub-iterations go on while some face is ripe (update()).
 //
 // One move per sub-iteration:
 //  1. Displacement field. A face f with pending debris q_f and outward unit normal n_f asks each of
