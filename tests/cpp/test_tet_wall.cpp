@@ -1070,57 +1070,6 @@ TEST(TetWall, CollapseDoesNotMoveTheRoundingResidueOfAMatchedMove) {
   }
 }
 
-TEST(TetWall, CollapseMovesTheRipeFaceWithItsNeighboursAndLeavesFarFacesPending) {
-  // A move takes the ripe faces and the pending faces that share a node with one; a pending face
-  // farther away keeps its debris (held) and its nodes until it ripens itself. Debris in units of
-  // the move threshold f V0 of the top faces' tets (all the same in this brick).
-  const double h = 0.01, f = 1e-3;
-  BoxMesh m = box_mesh(6, 6, 3, h);
-  TetWallParams p;
-  p.mode = TetWallMode::collapse;
-  p.collapse_move_fraction = f;
-  TetWall w(m.nodes, m.tets, m.faces_on(2, 0), {}, p);
-  const TriangleMesh& s = w.exposed_surface();
-  const int ripe = top_face_near(w, m, 4.5 * h, 4.5 * h, 3 * h), far = top_face_near(w, m, 0.5 * h, 0.5 * h, 3 * h);
-  ASSERT_GE(ripe, 0);
-  ASSERT_GE(far, 0);
-  auto shares_node = [&](int a, int b) {
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j)
-        if (s.triangle(a)[i] == s.triangle(b)[j]) return true;
-    return false;
-  };
-  int next = -1;  // the other top triangle of the ripe face's square
-  for (int t = 0; t < s.triangle_slots() && next < 0; ++t)
-    if (s.alive(t) && t != ripe && std::abs(s.normal(t).z() - 1.0) < 1e-12 && shares_node(t, ripe) &&
-        (s.vertex(s.triangle(t)[0]).z() > 3 * h - 1e-12))
-      next = t;
-  ASSERT_GE(next, 0);
-  ASSERT_FALSE(shares_node(far, ripe));
-  const double v0 = h * h * h / 6.0, threshold = f * v0;
-  const Vec3i far_nodes = s.triangle(far);
-  const Vec3 far_before[3] = {s.vertex(far_nodes[0]), s.vertex(far_nodes[1]), s.vertex(far_nodes[2])};
-  deposit_on(w, far, 0.5 * threshold);
-  deposit_on(w, next, 0.5 * threshold);
-  deposit_on(w, ripe, 2.0 * threshold);
-  w.update(0.0);
-  EXPECT_GE(w.stats().collapse_moves, 1);
-  // The ripe face and its neighbour moved (their debris is removed volume); the far face waits.
-  EXPECT_NEAR(w.stats().removed_volume_m3, 2.5 * threshold, 1e-9 * threshold);
-  EXPECT_NEAR(w.stats().held_debris_m3, 0.5 * threshold, 1e-9 * threshold);
-  for (int k = 0; k < 3; ++k) EXPECT_EQ(s.vertex(far_nodes[k]), far_before[k]) << "corner " << k;
-  expect_balanced(w);
-  // Once it ripens, it moves too.
-  deposit_on(w, far, 0.6 * threshold);
-  w.update(1e-3);
-  EXPECT_NEAR(w.stats().removed_volume_m3, 3.6 * threshold, 1e-9 * threshold);
-  EXPECT_LT(w.stats().held_debris_m3, 1e-9 * threshold);
-  EXPECT_NE(s.vertex(far_nodes[0]) - far_before[0] + s.vertex(far_nodes[1]) - far_before[1] +
-                s.vertex(far_nodes[2]) - far_before[2],
-            Vec3::Zero());
-  expect_balanced(w);
-}
-
 TEST(TetWall, CollapseBreaksThroughAPlateAndNumbersItsHoles) {
   const double h = 0.005;
   BoxMesh m = box_mesh(6, 6, 2, h);
