@@ -1,22 +1,20 @@
 // Collapse mode: instead of removing whole tets, the exposed nodes of the touched faces move inward
 // so that the volume the solid loses equals the debris; tets that degenerate are removed.
 //
-// Deferred moves (collapse_move_fraction f, default 1e-3; f = 0 moves at every update). A face's
-// debris waits ("pending", held in the balance) until its pending debris reaches f of its element's
-// original volume (it "ripens"); the next update then moves the ripe faces' debris and that of the
-// pending faces sharing a node with one, and an update where no face has ripened is skipped in
-// O(1), as removal mode's idle updates are. Why deferred: the cost of a move (cubics over the tets
-// around the moved nodes, validity checks around them) hardly depends on how much debris it
-// carries, so moving every touched face at every update made collapse mode cost 6-18x removal at
-// the thesis's wear rate, where each step's debris is tiny. Why the neighbours: a face moved alone
-// sinks its nodes into a spike among still neighbours, and on the thin plate such moves delayed
-// the breakthrough and left loops that opened and closed as holes. Why not every pending face: the
-// worn area's faces all pend, so each ripening moved all of them, and a move's cost grew with the
-// worn area (the thin plate at a = 1: 0.12 ms of update per step at 0.6 s, 0.047 ms with the
-// neighbours only; docs/collapse_mode.md, "A move takes the ripe faces and their neighbours").
-// The surface lags the debris by less than f of an element per face (removal mode lags by up to
-// one element); where an update carries more (fast wear) every update moves, as at 0.
-// Sub-iterations go on while some face is ripe (update()).
+// Deferred moves (collapse_move_fraction f, default 1e-3; f = 0 moves at every update). A
+// face's debris waits ("pending", held in the balance) until some face's pending debris reaches f
+// of its element's original volume; the next update then moves all pending debris, and an update
+// where no face has ripened is skipped in O(1), as removal mode's idle updates are. Why: the cost
+// of a move (cubics over the tets around the moved nodes, validity checks around them) hardly
+// depends on how much debris it carries, so moving every touched face at every update made
+// collapse mode cost 6-18x removal at the thesis's wear rate, where each step's debris is tiny.
+// All pending faces move together, not only the ripe ones: a face moved alone sinks its nodes into
+// a spike among still neighbours, and on the thin plate such moves delayed the breakthrough and
+// left loops that opened and closed as holes. The default 1e-3 makes the thesis's slow wear cost
+// what removal does while the surface lags the debris by a thousandth of an element; where an
+// update carries more (fast wear) every update moves, as at 0. Sub-iterations go on while some
+// face is ripe (update()). The surface lags the debris by less than f of an element per face
+// (removal mode lags by up to one element).
 //
 // One move per sub-iteration:
 //  1. Displacement field. A face f with pending debris q_f and outward unit normal n_f asks each of
@@ -661,32 +659,10 @@ void CollapseStrategy::update(double time) {
     // triangle (`bench wear`, 5 mm floor at a = 1e6: 7.4 moves per update).
     if (std::none_of(pending_faces_.begin(), pending_faces_.end(), [&](int slot) { return ripe(slot); })) break;
 
-    // The faces of this move: the ripe ones and the pending faces that share a node with one (so
-    // that no ripe face sinks its nodes among still neighbours); pending faces farther away wait
-    // until they ripen themselves.
-    std::vector<int>& faces = scratch_faces_;
-    faces.clear();
-    if (near_mark_.size() != w_.nodes_.size()) near_mark_.assign(w_.nodes_.size(), 0);
-    std::vector<int>& near = scratch_near_;
-    near.clear();
-    for (int slot : pending_faces_) {
-      if (!ripe(slot)) continue;
-      for (int v : tet_face(w_.tets_[slot / 4], slot % 4))
-        if (!near_mark_[v]) {
-          near_mark_[v] = 1;
-          near.push_back(v);
-        }
-    }
-    for (int slot : pending_faces_) {
-      const Vec3i f = tet_face(w_.tets_[slot / 4], slot % 4);
-      if (ripe(slot) || near_mark_[f[0]] || near_mark_[f[1]] || near_mark_[f[2]]) faces.push_back(slot);
-    }
-    for (int v : near) near_mark_[v] = 0;
-
     // 1. Displacement field. Faces none of whose nodes may move wear by removal instead.
     std::vector<int> moved;
     bool diverted = false;
-    for (int slot : faces) {
+    for (int slot : pending_faces_) {
       const int t = slot / 4;
       const Vec3i f = tet_face(w_.tets_[t], slot % 4);
       bool movable = false;
@@ -725,7 +701,7 @@ void CollapseStrategy::update(double time) {
       continue;
     }
     double Q = 0.0;
-    for (int slot : faces) Q += pending_[slot];
+    for (int slot : pending_faces_) Q += pending_[slot];
     if (moved.empty() || !(Q > 0.0)) break;
     for (int v : moved) {
       double share = 0.0;
@@ -895,7 +871,7 @@ void CollapseStrategy::update(double time) {
     w_.removed_.add(got);
     ++moves_;
     const double keep = got >= Q ? 0.0 : (Q - got) / Q;
-    for (int slot : faces) pending_[slot] *= keep;
+    for (int slot : pending_faces_) pending_[slot] *= keep;
     if (got > Q) debt_ += got - Q;  // rounding (or the scale cap) overshoot: repaid like a debt
 
     // Degenerate tets leave, paying their remaining volume from the debris they carry.

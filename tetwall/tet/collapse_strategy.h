@@ -1,9 +1,8 @@
 #pragma once
 // Collapse mode: debris on an exposed face waits on that face ("pending") until some face's pending
 // debris reaches collapse_move_fraction of its element's original volume; the next update then
-// turns the debris of the ripe faces and of the pending faces next to them into inward motion of
-// their nodes, so that the volume the solid loses equals the debris; tets that degenerate are
-// removed (collapse_strategy.cpp says how).
+// turns all pending debris into inward motion of the faces' nodes, so that the volume the solid
+// loses equals the debris; tets that degenerate are removed (collapse_strategy.cpp says how).
 #include <cstdint>
 #include <vector>
 
@@ -87,8 +86,7 @@ class CollapseStrategy final : public WearStrategy {
   std::vector<double> travelled_;         // per node, distance moved in this update
   std::vector<double> travel_limit_;      // per node, most it may move in one update (derived)
   std::vector<int> local_of_;             // check_move: node -> corner index, -1 when unused
-  std::vector<int> scratch_tris_, scratch_used_, scratch_around_, scratch_order_, scratch_faces_, scratch_near_;
-  std::vector<uint8_t> near_mark_;        // update(): nodes of ripe faces (all zero between uses)
+  std::vector<int> scratch_tris_, scratch_used_, scratch_around_, scratch_order_;
   std::vector<Vec3> scratch_pts_;
   std::vector<double> scratch_clearance_;
   std::vector<uint8_t> scratch_safe_;
