@@ -205,6 +205,26 @@ def test_collapse_pits_in_a_track_are_tunnels_not_through_holes():
     assert [e["number"] for e in events if e["through"]] == []
 
 
+@pytest.mark.parametrize("move_fraction", [0.0, 1e-3])
+def test_fine_strip_runs_its_five_strokes_in_collapse_mode(move_fraction, tmp_path):
+    """The 1 mm sliding-sphere strip (164,000 elements) at a = 1 runs its 2 s in collapse mode through
+    `tetwear run`'s driver, whose guard looks every 1000 steps and at every output: no stop, the debris
+    balance exact to 1e-12, the removed volume at least 0.9 of the debris (0.955 and 0.958 on this code)
+    and at most 5% of it lost (1.9% and 1.6%). Moves that took only the ripe faces and their neighbours
+    stopped this run at f = 0 (62% of a window's debris lost), and moves of the ripe faces' nodes alone
+    stopped it at f = 1e-3 (docs/collapse_mode.md, "Moves of the ripe faces only")."""
+    from tetwear.run.runner import Run
+    scene = Scene.from_toml(REPO / "meshes/sweeps/sliding_sphere.toml").with_overrides(
+        {"walls[0].element_size_m": 0.001, "walls[0].mode": "collapse",
+         "walls[0].collapse_move_fraction": move_fraction})
+    model = Run(scene, tmp_path / "run", quiet=True).run()
+    s = model.walls[0].stats()
+    assert model.sim.time == pytest.approx(2.0)
+    assert abs(s.balance_residual_m3) <= 1e-12 * s.total_debris_m3
+    assert s.removed_volume_m3 >= 0.9 * s.total_debris_m3
+    assert s.lost_debris_m3 <= 0.05 * s.total_debris_m3
+
+
 def test_collapse_moves_stay_within_a_quarter_element_and_do_not_throw_the_sphere():
     # The 2 mm sliding-sphere strip, collapse mode with deferred moves (f = 0.25) at a = 10. Around
     # t = 0.37 s, after single elements fell off the track as fragments, debris left on faces squeezed
