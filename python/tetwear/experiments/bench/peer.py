@@ -382,6 +382,11 @@ def run(args) -> int:
             shutil.rmtree(folder, ignore_errors=True)
 
 
+def fastest_and_whole(work: float, times: list[float]) -> tuple[float, float]:
+    """Rates of `work` per block: in the fastest block, and over all of them."""
+    return work / min(times), work * len(times) / sum(times)
+
+
 def _run(args, cases, exe, folder: Path) -> int:
     blocks, block_steps = args.blocks, args.steps // args.blocks   # timed: blocks x block_steps
     files = prepare(folder, cases, args.settle_steps, block_steps, blocks)
@@ -412,12 +417,10 @@ def _run(args, cases, exe, folder: Path) -> int:
             work = r["spheres"] * r["block_steps"]
             seconds = [b[0] for b in r["blocks"]]
             cpu = [b[1] for b in r["blocks"]]
-            r["rate_wall"] = work / min(seconds)
-            r["rate_wall_whole"] = work * len(seconds) / sum(seconds)
+            r["rate_wall"], r["rate_wall_whole"] = fastest_and_whole(work, seconds)
             # One core: CPU time of the process (robust on a shared machine); two: elapsed time.
             by_cpu = cores == 1 and all(c for c in cpu)
-            r["rate"] = work / min(cpu) if by_cpu else r["rate_wall"]
-            r["rate_whole"] = work * len(cpu) / sum(cpu) if by_cpu else r["rate_wall_whole"]
+            r["rate"], r["rate_whole"] = fastest_and_whole(work, cpu) if by_cpu else (r["rate_wall"], r["rate_wall_whole"])
         clock = "cpu" if cores == 1 else "wall"
         t = res["tetwear"]
         figures[f"tetwear_particle_steps_per_s_{name}"] = t["rate"]
