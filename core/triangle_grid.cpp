@@ -445,6 +445,90 @@ void TriangleGrid::end_bulk(Geometry geom) {
   bulk_ = false;
 }
 
+bool TriangleGrid::flat_prism(int axis, double plane, const double tlo[2], const double thi[2], Vec3& lo,
+                              Vec3& hi) const {
+  if (live_nodes_ == 0) return false;
+  const int ax[2] = {(axis + 1) % 3, (axis + 2) % 3};
+  // A cut side moves this far past the cell's side, so that coord() leaves the cell out.
+  const double eps = 1e-9 * h_;
+  double R[2][2], B[2] = {plane - 2.0 * h_, plane + 2.0 * h_};  // in-plane [axis][lo, hi]; across
+  for (int d = 0; d < 2; ++d) {
+    R[d][0] = tlo[d] - h_;
+    R[d][1] = thi[d] + h_;
+  }
+  const int64_t layer = coord(plane, axis);
+  auto holds_triangle = [&] { return R[0][0] <= tlo[0] && R[0][1] >= thi[0] && R[1][0] <= tlo[1] && R[1][1] >= thi[1]; };
+  // Each pass reads every cell P reaches and makes at most one cut; a pass without a cut proves P.
+  for (int pass = 0; pass < 64; ++pass) {
+    bool cut = false;
+    const int64_t i0 = coord(R[0][0], ax[0]), i1 = coord(R[0][1], ax[0]);
+    const int64_t j0 = coord(R[1][0], ax[1]), j1 = coord(R[1][1], ax[1]);
+    const int64_t k0 = coord(B[0], axis), k1 = coord(B[1], axis);
+    for (int64_t i = i0; i <= i1 && !cut; ++i)
+      for (int64_t j = j0; j <= j1 && !cut; ++j)
+        for (int64_t k = k0; k <= k1 && !cut; ++k) {
+          int64_t c[3];
+          c[ax[0]] = i;
+          c[ax[1]] = j;
+          c[axis] = k;
+          const int n = find_cell(0, c[0], c[1], c[2]);
+          const Node* node = n >= 0 && nodes_[n].count > 0 ? &nodes_[n] : nullptr;
+          if (k != layer) {  // surface above or below: P stops short of its layer
+            if (!node) continue;
+            if (k > layer) B[1] = origin_[axis] + double(k) * h_ - eps;
+            else B[0] = origin_[axis] + double(k + 1) * h_ + eps;
+            cut = true;
+            continue;
+          }
+          // The cell's square, as plane_of() bounds it, and P's part of it.
+          const double sq[2][2] = {{origin_[ax[0]] + double(i) * h_, origin_[ax[0]] + double(i + 1) * h_},
+                                   {origin_[ax[1]] + double(j) * h_, origin_[ax[1]] + double(j + 1) * h_}};
+          double part[2][2];
+          for (int d = 0; d < 2; ++d) {
+            part[d][0] = std::max(R[d][0], sq[d][0]);
+            part[d][1] = std::min(R[d][1], sq[d][1]);
+          }
+          if (!(part[0][0] < part[0][1] && part[1][0] < part[1][1])) continue;  // P only touches it
+          if (node && node->plane_axis == axis && node->plane_coord == plane) {
+            // Planar in this plane: P's part must lie in the cover; cut P back to it where it does not.
+            const double* cover = node->cover;
+            for (int d = 0; d < 2; ++d) {
+              if (cover[2 * d] > part[d][0]) R[d][0] = cover[2 * d], cut = true;
+              if (cover[2 * d + 1] < part[d][1]) R[d][1] = cover[2 * d + 1], cut = true;
+            }
+            if (cut && !holds_triangle()) return false;
+            continue;
+          }
+          // Other surface, or none: cut the square off on the side that keeps most of P.
+          double best = -1.0;
+          int best_d = -1, best_s = 0;
+          for (int d = 0; d < 2; ++d)
+            for (int s = 0; s < 2; ++s) {
+              const double side = s == 0 ? sq[d][1] + eps : sq[d][0] - eps;  // new lo / new hi
+              if (s == 0 ? side > tlo[d] : side < thi[d]) continue;          // would cut the triangle
+              double keep[2][2] = {{R[0][0], R[0][1]}, {R[1][0], R[1][1]}};
+              keep[d][s] = side;
+              const double area = (keep[0][1] - keep[0][0]) * (keep[1][1] - keep[1][0]);
+              if (area > best) best = area, best_d = d, best_s = s;
+            }
+          if (best_d < 0) return false;
+          R[best_d][best_s] = best_s == 0 ? sq[best_d][1] + eps : sq[best_d][0] - eps;
+          cut = true;
+        }
+    if (!cut) {
+      if (!holds_triangle() || !(B[0] < plane && plane < B[1])) return false;
+      lo[axis] = B[0];
+      hi[axis] = B[1];
+      for (int d = 0; d < 2; ++d) {
+        lo[ax[d]] = R[d][0];
+        hi[ax[d]] = R[d][1];
+      }
+      return true;
+    }
+  }
+  return false;
+}
+
 size_t TriangleGrid::flat_cell_count() const {
   size_t n = 0;
   for (const Node& node : nodes_) n += node.level == 0 && node.flat_axis >= 0;

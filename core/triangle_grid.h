@@ -202,6 +202,17 @@ class TriangleGrid {
     }
     return false;
   }
+  // flat_prism: a box P around an axis-plane triangle (axis; plane, its coordinate; tlo .. thi, its
+  // box in the plane's axes u = axis + 1, v = axis + 2, cyclic) such that every triangle listed in
+  // a level-0 cell P reaches lies in that plane and together they cover P's section of it: the
+  // surface inside P is one rectangle of the plane. A ball whose box (with twice query_flat's
+  // slack, as flat_around) lies in P meets the surface only in a convex piece of that rectangle,
+  // which flat_around would also have found, without reading a cell. P starts as the triangle's
+  // box grown by one cell in the plane and two across it, and shrinks away from the cells that
+  // hold other surface or leave a gap; false when it can no longer hold the triangle's box.
+  // O(cells P reaches); for building TriangleMesh's flat patches.
+  bool flat_prism(int axis, double plane, const double tlo[2], const double thi[2], Vec3& lo, Vec3& hi) const;
+  double pad() const { return pad_; }
   // The bit of the cell at offset (i, j, k), each in -1 .. 1, in a flat_hood or plane_hood mask.
   static int hood_bit(int64_t i, int64_t j, int64_t k) { return int((i + 1) * 9 + (j + 1) * 3 + (k + 1)); }
   // The bit of a pair q < q' of the 3 x 3 cells of a layer (q = 3 (du + 1) + (dv + 1)) in plane_pairs.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -209,6 +210,69 @@ void TriangleMesh::index_all(double cell_size_m) {
     }
   grid_.densify();
   grid_.end_bulk(geometry());
+  build_flat_patches();
+}
+
+void TriangleMesh::build_flat_patches() {
+  patches_ = {};
+  patches_ready_ = false;
+  if (!flat_cells_ || grid_.empty()) return;
+  std::vector<FlatPatch> patches(rec_.size());
+  size_t built = 0;
+  for (int t = 0; t < triangle_slots(); ++t) {
+    const Record& rec = rec_[t];
+    if (!alive_[t] || rec.degenerate || rec.plane_axis < 0) continue;
+    const int axis = rec.plane_axis, u = (axis + 1) % 3, v = (axis + 2) % 3;
+    const Vec3* corner[3] = {&rec.g.a, &rec.g.b, &rec.g.c};
+    double tlo[2], thi[2];
+    for (int d = 0; d < 2; ++d) {
+      const int a = d == 0 ? u : v;
+      tlo[d] = std::min({rec.g.a[a], rec.g.b[a], rec.g.c[a]});
+      thi[d] = std::max({rec.g.a[a], rec.g.b[a], rec.g.c[a]});
+    }
+    Vec3 lo, hi;
+    if (!grid_.flat_prism(axis, rec.g.a[axis], tlo, thi, lo, hi)) continue;
+    FlatPatch& p = patches[t];
+    // Inward to float: a box test passed in float coordinates is passed in the exact box.
+    for (int a = 0; a < 3; ++a) {
+      p.lo[a] = static_cast<float>(lo[a]);
+      if (double(p.lo[a]) < lo[a]) p.lo[a] = std::nextafter(p.lo[a], std::numeric_limits<float>::infinity());
+      p.hi[a] = static_cast<float>(hi[a]);
+      if (double(p.hi[a]) > hi[a]) p.hi[a] = std::nextafter(p.hi[a], -std::numeric_limits<float>::infinity());
+    }
+    // The corners' turn in (u, v) orients the edge normals into the triangle.
+    const double turn = (rec.g.b[u] - rec.g.a[u]) * (rec.g.c[v] - rec.g.a[v]) -
+                        (rec.g.b[v] - rec.g.a[v]) * (rec.g.c[u] - rec.g.a[u]);
+    const double sense = turn > 0.0 ? 1.0 : -1.0;
+    for (int k = 0; k < 3; ++k) {
+      const Vec3& A = *corner[k];
+      const Vec3& B = *corner[(k + 1) % 3];
+      const double du = B[u] - A[u], dv = B[v] - A[v], len = std::hypot(du, dv);
+      p.edge[k][0] = -sense * dv / len;
+      p.edge[k][1] = sense * du / len;
+      p.edge[k][2] = -(p.edge[k][0] * A[u] + p.edge[k][1] * A[v]);
+    }
+    p.n = rec.n;
+    p.plane = rec.g.a[axis];
+    ++built;
+  }
+  if (built == 0) return;
+  patches_ = std::move(patches);
+  patches_ready_ = true;
+}
+
+bool TriangleMesh::flat_patch_box(int t, Vec3& lo, Vec3& hi) const {
+  if (!patches_ready_ || t < 0 || t >= int(patches_.size())) return false;
+  const FlatPatch& p = patches_[t];
+  if (!(p.lo[0] <= p.hi[0])) return false;
+  for (int a = 0; a < 3; ++a) lo[a] = p.lo[a], hi[a] = p.hi[a];
+  return true;
+}
+
+size_t TriangleMesh::flat_patch_count() const {
+  size_t n = 0;
+  for (const FlatPatch& p : patches_) n += p.lo[0] <= p.hi[0];
+  return n;
 }
 
 void TriangleMesh::rebuild_index(double cell_size_m) { index_all(cell_size_m); }
@@ -233,6 +297,7 @@ int TriangleMesh::add_vertex(const Vec3& x) {
 
 int TriangleMesh::add_triangle(const Vec3i& tri) {
   check_triangle(tri, "add_triangle");
+  drop_flat_patches();
   ++triangles_added_;
   int t;
   if (!free_slots_.empty()) {
@@ -262,6 +327,7 @@ int TriangleMesh::add_triangle(const Vec3i& tri) {
 void TriangleMesh::remove_triangle(int t) {
   if (t < 0 || t >= triangle_slots() || !alive_[t])
     throw std::invalid_argument("triangle mesh: remove_triangle: " + std::to_string(t) + " is not a live triangle");
+  drop_flat_patches();
   grid_.erase(t, rec_[t].g, geometry());
   for (int k = 0; k < 3; ++k) {
     auto& inc = incident_[triangles_[t][k]];
@@ -334,6 +400,7 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
     // update. For a face in an axis plane the index would otherwise re-check its cells' flatness,
     // clipping every triangle there. (Its vertex ids are in the record: no look-up of the triangle.)
     if (vertices_[rec.v[0]] == old.a && vertices_[rec.v[1]] == old.b && vertices_[rec.v[2]] == old.c) continue;
+    drop_flat_patches();
     refresh_geometry(rec);
     if (TriangleGrid::may_skip_move(rec.slack, rec.travel, old, rec.g)) {
       ++moves_skipped_;
@@ -440,6 +507,46 @@ void TriangleMesh::touches_near(const Vec3& x, double r, std::vector<WallTouch>&
   return FlatFace::Touch;
 }
 
+TriangleMesh::FlatFace TriangleMesh::patch_face(int t, const Vec3& x, double r, WallTouch& w) const {
+  // flat_around's reach: the ball's box in the patch's box means the surface inside the ball is a
+  // convex piece of the plane, as when flat_around says so; the rest is flat_face's test.
+  const FlatPatch& p = patches_[t];
+  const double reach = r + 2.0 * (grid_.pad() + 1e-9 * r);
+  bool inside = true;
+  for (int a = 0; a < 3; ++a) inside &= (x[a] - reach >= double(p.lo[a])) & (x[a] + reach <= double(p.hi[a]));
+  if (!inside) return FlatFace::Undecided;
+  const int axis = std::abs(p.n[1]) > 0.5 ? 1 : (std::abs(p.n[2]) > 0.5 ? 2 : 0);
+  const double xu = x[(axis + 1) % 3], xv = x[(axis + 2) % 3];
+  // The projection inside every edge by flat_face's margin, plus the rounding of the edge
+  // distances (a few ulps of the terms), so that the general path classifies it as the face.
+  const double margin = 1e-6 * r;
+  for (int k = 0; k < 3; ++k) {
+    const double* e = p.edge[k];
+    const double dist = e[0] * xu + e[1] * xv + e[2];
+    if (!(dist >= margin + 1e-15 * (std::abs(xu) + std::abs(xv) + std::abs(e[2])))) return FlatFace::Undecided;
+  }
+  // As flat_face computes a face contact (n has exact zeros off its axis: the record's n.dot(x - a)).
+  const double h = p.n[axis] * (x[axis] - p.plane);
+  if (h == 0.0) return FlatFace::Undecided;
+  const double ah = std::abs(h);
+  // |x - projection|^2 is h^2 to rounding; a height within 1e-9 of r is left to flat_face.
+  if (ah > r * (1.0 + 1e-9)) return FlatFace::OutOfReach;
+  if (!(ah < r * (1.0 - 1e-9))) return FlatFace::Undecided;
+  w.point = x - h * p.n;
+  w.normal = h > 0.0 ? p.n : Vec3(-p.n);
+  w.overlap = r - ah;
+  w.feature = t;
+  return FlatFace::Touch;
+}
+
+bool TriangleMesh::touch_on_patch(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
+  if (!patches_ready_ || previous < 0 || previous >= triangle_slots() || !alive_[previous]) return false;
+  WallTouch w;
+  const FlatFace f = patch_face(static_cast<int>(previous), x, r, w);
+  if (f == FlatFace::Touch) out.push_back(w);
+  return f == FlatFace::Touch || f == FlatFace::OutOfReach;
+}
+
 bool TriangleMesh::touch_again(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
   // The search's answer without the search: when the surface the ball reaches is one convex piece
   // of the previous triangle's plane (TriangleGrid::flat_around reads that from one cell's masks),
@@ -448,6 +555,12 @@ bool TriangleMesh::touch_again(const Vec3& x, double r, int64_t previous, std::v
   // projection so, its face test decides exactly as the flat path's would; if not, the search runs.
   if (previous >= triangle_slots() || !alive_[previous]) return false;
   const int t = static_cast<int>(previous);
+  if (patches_ready_) {
+    WallTouch w;
+    const FlatFace f = patch_face(t, x, r, w);
+    if (f == FlatFace::Touch) out.push_back(w);
+    if (f == FlatFace::Touch || f == FlatFace::OutOfReach) return true;
+  }
   const Record& rec = rec_[t];
   if (rec.plane_axis < 0) return false;
   const int axis = rec.plane_axis;

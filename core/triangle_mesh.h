@@ -88,6 +88,13 @@ class TriangleMesh {
   // That shortcut alone: true when the triangle previous decided (appending its contact, or
   // nothing when out of reach), false when the search must run. Public for the tests.
   bool touch_again(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const;
+  // The first half of that shortcut: true when previous's flat patch decided it without the grid.
+  bool touch_on_patch(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const;
+  // Flat patches are built with the index and dropped at the first change of the surface (a worn
+  // wall then uses the grid's masks alone). How many triangles have one (tests, benchmarks).
+  size_t flat_patch_count() const;
+  // t's flat patch box (false: none), for the tests.
+  bool flat_patch_box(int t, Vec3& lo, Vec3& hi) const;
 
   // False only when no live triangle lies within `reach` of x (body frame): the test by which the
   // simulation keeps a wall off a particle's candidate list until the next neighbour-list rebuild.
@@ -144,9 +151,29 @@ class TriangleMesh {
   };
   static_assert(sizeof(Record) == 128, "a triangle record is two cache lines");
 
+  enum class FlatFace { Touch, OutOfReach, Outside, Undecided };
+  // A flat patch: an axis-plane triangle with the box around it inside which the surface is one
+  // rectangle of its plane (TriangleGrid::flat_prism), and what its face test reads, in two cache
+  // lines. A sphere resting on a floor touches the same triangle step after step; with the box
+  // holding its ball, the triangle's face test alone decides its contact, without a cell look-up
+  // (70 ns to 10 ns per query over the peer bed's floor).
+  struct alignas(64) FlatPatch {
+    double edge[3][3];        // per edge: unit in-plane normal into the triangle (along the plane's
+                              // axes u, v) and offset: edge . (x_u, x_v, 1) = distance inside it
+    Vec3 n;                   // the record's normal, bit for bit
+    double plane = 0.0;       // the plane's coordinate
+    float lo[3] = {1, 1, 1};  // the box, rounded inward; lo > hi: no patch
+    float hi[3] = {0, 0, 0};
+  };
+  static_assert(sizeof(FlatPatch) == 128, "a flat patch is two cache lines");
+  void build_flat_patches();
+  void drop_flat_patches() {
+    if (patches_ready_) patches_ = {}, patches_ready_ = false;
+  }
+  FlatFace patch_face(int t, const Vec3& x, double r, WallTouch& w) const;
+
   void touches_near(const Vec3& x, double r, std::vector<WallTouch>& out) const;
   // The flat path's face test of one triangle (touches_near's flat branch and touch_again).
-  enum class FlatFace { Touch, OutOfReach, Outside, Undecided };
   FlatFace flat_face(const Record& rec, int t, const Vec3& x, double r, WallTouch& w) const;
 
   void touches_general(const Vec3& x, double r, std::vector<WallTouch>& out) const;
@@ -174,6 +201,8 @@ class TriangleMesh {
   double patch_angle_ = TriangleMeshOptions().patch_angle_rad;
   double patch_cos_ = 0.0;
   bool flat_cells_ = true;
+  std::vector<FlatPatch> patches_;            // per slot, while patches_ready_
+  bool patches_ready_ = false;
   double vertex_travel_m_ = 0.0;
   int64_t triangles_added_ = 0;
   int64_t moves_skipped_ = 0;

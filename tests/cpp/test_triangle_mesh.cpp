@@ -795,6 +795,124 @@ TEST(OneContactPerPatch, ShortcutAtRimsAndInnerCornersEqualsTheGeneralPath) {
   EXPECT_GT(both, 500);
 }
 
+// Flat patches (the shortcut's first half, which reads no cell): on floors with rims, standing
+// walls, a slot, a step, a plate floating above, an L and two plates across a gap, every patch box
+// holds only triangles of its plane, which cover its section of that plane (brute force over all
+// triangles and a lattice of points); touches() told the last step's triangle equals the general
+// path bit for bit; the patches decide most contacts away from the rims, gaps and walls; an edit
+// drops them and a rebuilt index has them again.
+TEST(OneContactPerPatch, FlatPatchesHoldOnlyTheirPlaneAndEqualTheGeneralPath) {
+  std::vector<std::pair<const char*, Arrays>> meshes;
+  {  // a floor with two standing walls and a slot, as built (not cut: cuts drop the patches)
+    Arrays m = flat_square(60, 1.0, 0, 0, 0.1, true, 0.3, 4);
+    Arrays slotted = m;
+    slotted.t.clear();
+    for (int t = 0; t < int(m.t.size()); ++t)
+      if (!(t / 120 == 30 && (t % 120) / 2 > 10 && (t % 120) / 2 < 50)) slotted.t.push_back(m.t[t]);
+    for (int axis : {0, 1}) {
+      const size_t first = slotted.t.size();
+      twtest::append(slotted, twtest::mapped(flat_square(30, 1.0, 0, 0, 0.0, false, 0.2, 5 + axis), [axis](Vec3 p) {
+        return axis == 0 ? Vec3(0.95, p.x(), 0.1 + p.y()) : Vec3(p.x(), 0.9, 0.1 + p.y());
+      }));
+      twtest::orient_along(slotted, first, axis == 0 ? Vec3(-1, 0, 0) : Vec3(0, -1, 0));
+    }
+    meshes.emplace_back("floor, walls and slot", slotted);
+  }
+  {  // a step: z = 0 for x < 0.5, z = 0.03 beyond, and the riser between them
+    Arrays m = flat_square(20, 0.5, 0, 0, 0.0, true);
+    twtest::append(m, flat_square(20, 0.5, 0.5, 0, 0.03, true));
+    twtest::append(m, twtest::mapped(flat_square(20, 0.5, 0, 0, 0.0), [](Vec3 p) { return Vec3(0.5, p.x(), 0.03 * p.y() / 0.5); }));
+    meshes.emplace_back("step", m);
+  }
+  {  // a plate floating 4 cm above a floor
+    Arrays m = flat_square(40, 1.0, 0, 0, 0.0, true, 0.2, 9);
+    twtest::append(m, flat_square(6, 0.3, 0.3, 0.3, 0.04, true));
+    meshes.emplace_back("floating plate", m);
+  }
+  {  // two plates across a gap of 2 cm
+    Arrays m = flat_square(10, 0.5, 0, 0, 0.0, true);
+    twtest::append(m, flat_square(10, 0.5, 0, 0.52, 0.0, true));
+    meshes.emplace_back("gap", m);
+  }
+  {  // an L
+    const int n = 40;
+    Arrays full = flat_square(n, 1.0, 0, 0, 0.0, true), l_shape = full;
+    l_shape.t.clear();
+    for (int t = 0; t < int(full.t.size()); ++t) {
+      const int sq = t / 2, i = sq % n, j = sq / n;
+      if (!(i >= n / 2 && j >= n / 2)) l_shape.t.push_back(full.t[t]);
+    }
+    meshes.emplace_back("L", l_shape);
+  }
+  TriangleMeshOptions general;
+  general.flat_cells = false;
+  std::mt19937_64 rng(33);
+  std::uniform_real_distribution<double> u(-0.05, 1.05), f(0.0, 1.0), lr(-2.3, -1.3);
+  for (const auto& [name, m] : meshes) {
+    SCOPED_TRACE(name);
+    TriangleMesh mesh(m.v, m.t), reference(m.v, m.t, general);
+    ASSERT_GT(mesh.flat_patch_count(), 0u);
+    // Every patch box: only triangles of its plane meet it, and they cover its section of the plane.
+    for (int t = 0; t < mesh.triangle_slots(); ++t) {
+      Vec3 lo, hi;
+      if (!mesh.flat_patch_box(t, lo, hi)) continue;
+      const int axis = TriangleGrid::plane_axis_of(mesh.corners(t));
+      ASSERT_GE(axis, 0);
+      const double plane = mesh.vertex(mesh.triangle(t)[0])[axis];
+      ASSERT_TRUE(lo[axis] < plane && plane < hi[axis]);
+      std::vector<int> inside;
+      for (int s = 0; s < mesh.triangle_slots(); ++s) {
+        const TriangleCorners& g = mesh.corners(s);
+        if (!triangle_box_overlap(g.a, g.b, g.c, lo, hi)) continue;
+        ASSERT_TRUE(g.a[axis] == plane && g.b[axis] == plane && g.c[axis] == plane) << "patch " << t << ", triangle " << s;
+        inside.push_back(s);
+      }
+      const int pu = (axis + 1) % 3, pv = (axis + 2) % 3;
+      for (int i = 0; i <= 8; ++i)
+        for (int j = 0; j <= 8; ++j) {
+          Vec3 p = Vec3::Constant(plane);
+          p[pu] = lo[pu] + (hi[pu] - lo[pu]) * i / 8.0;
+          p[pv] = lo[pv] + (hi[pv] - lo[pv]) * j / 8.0;
+          bool covered = false;
+          for (int s : inside) {
+            const TriangleCorners& g = mesh.corners(s);
+            covered = covered || (p - closest_on_triangle(p, g.a, g.b, g.c).point).norm() < 1e-12;
+          }
+          ASSERT_TRUE(covered) << "patch " << t << " leaves " << p.transpose() << " bare";
+        }
+    }
+    int touched = 0, decided = 0;
+    for (int q = 0; q < 6000; ++q) {
+      const double r = std::pow(10.0, lr(rng));
+      const int t = int(q % m.t.size());
+      const int axis = TriangleGrid::plane_axis_of(mesh.corners(t));
+      Vec3 x(u(rng), u(rng), u(rng));
+      if (axis >= 0 && q % 2 == 0) {  // resting on a random triangle, from either side
+        const TriangleCorners& g = mesh.corners(t);
+        const double w0 = f(rng), w1 = (1.0 - w0) * f(rng);
+        x = g.a + w0 * (g.b - g.a) + w1 * (g.c - g.a);
+        x[axis] += (q % 4 == 0 ? 1.0 : -1.0) * r * (0.3 + 0.8 * f(rng));
+      }
+      const auto expected = query(reference, x, r);
+      if (expected.empty()) continue;
+      ++touched;
+      std::vector<WallTouch> on;
+      decided += mesh.touch_on_patch(x, r, expected[0].feature, on);
+      expect_same_after(mesh, x, r, expected[0].feature, expected);
+      expect_same_after(mesh, x, r, (expected[0].feature + 1 + q % 5) % int64_t(m.t.size()), expected);
+    }
+    EXPECT_GT(touched, 1000);
+    EXPECT_GT(decided, touched / 4) << decided << " of " << touched;
+    // An edit drops the patches (the grid's masks decide alone); a rebuilt index has them again.
+    const size_t patches = mesh.flat_patch_count();
+    mesh.move_vertex(0, mesh.vertex(0) + Vec3(0.0, 0.0, 1e-4));
+    EXPECT_EQ(mesh.flat_patch_count(), 0u);
+    mesh.move_vertex(0, mesh.vertex(0) - Vec3(0.0, 0.0, 1e-4));
+    mesh.rebuild_index();
+    EXPECT_EQ(mesh.flat_patch_count(), patches);
+  }
+}
+
 // Pristine triangles of a flat floor lifted out of the plane and across cells (re-binned): erase
 // leaves the flags of the cells they come back to for their insertion to settle, and recomputes the
 // others. The audit recomputes every flag from scratch.
