@@ -445,84 +445,130 @@ void TriangleGrid::end_bulk(Geometry geom) {
   bulk_ = false;
 }
 
-bool TriangleGrid::flat_prism(int axis, double plane, const double tlo[2], const double thi[2], Vec3& lo,
-                              Vec3& hi) const {
+bool TriangleGrid::cell_prism(int axis, const Vec3& p, Vec3& lo, Vec3& hi, PrismCache& cache) const {
   if (live_nodes_ == 0) return false;
+  int64_t c[3];
+  for (int a = 0; a < 3; ++a) c[a] = coord_of(p, a);
+  const uint64_t cell_key = key(axis, c[0], c[1], c[2]);  // the level field holds the axis here
+  if (const auto it = cache.cells.find(cell_key); it != cache.cells.end()) {
+    lo = it->second.lo;
+    hi = it->second.hi;
+    return it->second.ok;
+  }
+  PrismCache::Prism& out = cache.cells[cell_key];
+  out.ok = false;
+  const int home = find_cell(0, c[0], c[1], c[2]);
+  const double plane = p[axis];
+  if (home < 0 || nodes_[home].plane_axis != axis || nodes_[home].plane_coord != plane) return false;
   const int ax[2] = {(axis + 1) % 3, (axis + 2) % 3};
+  const int64_t layer = c[axis];
+  const int reach = 2 * kPrismCells + 1;  // layers a column is read across the plane, each way
+  // The nearest layers above and below a cell of the plane's layer that hold surface (reach + 1:
+  // none within reach).
+  auto column = [&](int64_t i, int64_t j) {
+    int64_t d[3];
+    d[ax[0]] = i;
+    d[ax[1]] = j;
+    const uint64_t k = key(axis, d[ax[0]], d[ax[1]], layer);
+    if (const auto it = cache.columns.find(k); it != cache.columns.end()) return it->second;
+    std::pair<int, int> near{reach + 1, reach + 1};
+    for (int s = 0; s < 2; ++s)
+      for (int o = 1; o <= reach; ++o) {
+        d[axis] = layer + (s == 0 ? o : -o);
+        const int n = find_cell(0, d[0], d[1], d[2]);
+        if (n >= 0 && nodes_[n].count > 0) {
+          (s == 0 ? near.first : near.second) = o;
+          break;
+        }
+      }
+    cache.columns.emplace(k, near);
+    return near;
+  };
   // A cut side moves this far past the cell's side, so that coord() leaves the cell out.
   const double eps = 1e-9 * h_;
-  double R[2][2], B[2] = {plane - 2.0 * h_, plane + 2.0 * h_};  // in-plane [axis][lo, hi]; across
+  const double* cover = nodes_[home].cover;
+  const double keep[2][2] = {{cover[0], cover[1]}, {cover[2], cover[3]}};  // never cut into
+  double R[2][2], B[2] = {plane - 2.0 * kPrismCells * h_, plane + 2.0 * kPrismCells * h_};
   for (int d = 0; d < 2; ++d) {
-    R[d][0] = tlo[d] - h_;
-    R[d][1] = thi[d] + h_;
+    R[d][0] = keep[d][0] - kPrismCells * h_;
+    R[d][1] = keep[d][1] + kPrismCells * h_;
   }
-  const int64_t layer = coord(plane, axis);
-  auto holds_triangle = [&] { return R[0][0] <= tlo[0] && R[0][1] >= thi[0] && R[1][0] <= tlo[1] && R[1][1] >= thi[1]; };
-  // Each pass reads every cell P reaches and makes at most one cut; a pass without a cut proves P.
+  // Cuts the square sq off R on the side that keeps most of R; false when every side cuts the cover.
+  auto cut_off = [&](const double sq[2][2]) {
+    double best = -1.0;
+    int best_d = -1, best_s = 0;
+    for (int d = 0; d < 2; ++d)
+      for (int s = 0; s < 2; ++s) {
+        const double side = s == 0 ? sq[d][1] + eps : sq[d][0] - eps;  // new lo / new hi
+        if (s == 0 ? side > keep[d][0] : side < keep[d][1]) continue;
+        double kept[2][2] = {{R[0][0], R[0][1]}, {R[1][0], R[1][1]}};
+        kept[d][s] = side;
+        const double area = (kept[0][1] - kept[0][0]) * (kept[1][1] - kept[1][0]);
+        if (area > best) best = area, best_d = d, best_s = s;
+      }
+    if (best_d < 0) return false;
+    R[best_d][best_s] = best_s == 0 ? sq[best_d][1] + eps : sq[best_d][0] - eps;
+    return true;
+  };
+  // Each pass reads every column P reaches and makes at most one cut; a pass without one proves P.
   for (int pass = 0; pass < 64; ++pass) {
     bool cut = false;
     const int64_t i0 = coord(R[0][0], ax[0]), i1 = coord(R[0][1], ax[0]);
     const int64_t j0 = coord(R[1][0], ax[1]), j1 = coord(R[1][1], ax[1]);
-    const int64_t k0 = coord(B[0], axis), k1 = coord(B[1], axis);
+    const int64_t above = coord(B[1], axis) - layer, below = layer - coord(B[0], axis);
     for (int64_t i = i0; i <= i1 && !cut; ++i)
-      for (int64_t j = j0; j <= j1 && !cut; ++j)
-        for (int64_t k = k0; k <= k1 && !cut; ++k) {
-          int64_t c[3];
-          c[ax[0]] = i;
-          c[ax[1]] = j;
-          c[axis] = k;
-          const int n = find_cell(0, c[0], c[1], c[2]);
-          const Node* node = n >= 0 && nodes_[n].count > 0 ? &nodes_[n] : nullptr;
-          if (k != layer) {  // surface above or below: P stops short of its layer
-            if (!node) continue;
-            if (k > layer) B[1] = origin_[axis] + double(k) * h_ - eps;
-            else B[0] = origin_[axis] + double(k + 1) * h_ + eps;
+      for (int64_t j = j0; j <= j1 && !cut; ++j) {
+        // The cell's square, as plane_of() bounds it, and P's part of it.
+        const double sq[2][2] = {{origin_[ax[0]] + double(i) * h_, origin_[ax[0]] + double(i + 1) * h_},
+                                 {origin_[ax[1]] + double(j) * h_, origin_[ax[1]] + double(j + 1) * h_}};
+        const auto [up, down] = column(i, j);
+        if (up <= above || down <= below) {
+          // Surface above or below within P: cut the column off in the plane, or else stop P short
+          // of that layer.
+          if (cut_off(sq)) {
             cut = true;
             continue;
           }
-          // The cell's square, as plane_of() bounds it, and P's part of it.
-          const double sq[2][2] = {{origin_[ax[0]] + double(i) * h_, origin_[ax[0]] + double(i + 1) * h_},
-                                   {origin_[ax[1]] + double(j) * h_, origin_[ax[1]] + double(j + 1) * h_}};
-          double part[2][2];
-          for (int d = 0; d < 2; ++d) {
-            part[d][0] = std::max(R[d][0], sq[d][0]);
-            part[d][1] = std::min(R[d][1], sq[d][1]);
-          }
-          if (!(part[0][0] < part[0][1] && part[1][0] < part[1][1])) continue;  // P only touches it
-          if (node && node->plane_axis == axis && node->plane_coord == plane) {
-            // Planar in this plane: P's part must lie in the cover; cut P back to it where it does not.
-            const double* cover = node->cover;
-            for (int d = 0; d < 2; ++d) {
-              if (cover[2 * d] > part[d][0]) R[d][0] = cover[2 * d], cut = true;
-              if (cover[2 * d + 1] < part[d][1]) R[d][1] = cover[2 * d + 1], cut = true;
-            }
-            if (cut && !holds_triangle()) return false;
-            continue;
-          }
-          // Other surface, or none: cut the square off on the side that keeps most of P.
-          double best = -1.0;
-          int best_d = -1, best_s = 0;
-          for (int d = 0; d < 2; ++d)
-            for (int s = 0; s < 2; ++s) {
-              const double side = s == 0 ? sq[d][1] + eps : sq[d][0] - eps;  // new lo / new hi
-              if (s == 0 ? side > tlo[d] : side < thi[d]) continue;          // would cut the triangle
-              double keep[2][2] = {{R[0][0], R[0][1]}, {R[1][0], R[1][1]}};
-              keep[d][s] = side;
-              const double area = (keep[0][1] - keep[0][0]) * (keep[1][1] - keep[1][0]);
-              if (area > best) best = area, best_d = d, best_s = s;
-            }
-          if (best_d < 0) return false;
-          R[best_d][best_s] = best_s == 0 ? sq[best_d][1] + eps : sq[best_d][0] - eps;
+          if (up <= above) B[1] = origin_[axis] + double(layer + up) * h_ - eps;
+          if (down <= below) B[0] = origin_[axis] + double(layer - down + 1) * h_ + eps;
           cut = true;
+          continue;
         }
+        double part[2][2];
+        for (int d = 0; d < 2; ++d) {
+          part[d][0] = std::max(R[d][0], sq[d][0]);
+          part[d][1] = std::min(R[d][1], sq[d][1]);
+        }
+        if (!(part[0][0] < part[0][1] && part[1][0] < part[1][1])) continue;  // P only touches it
+        int64_t d3[3];
+        d3[ax[0]] = i;
+        d3[ax[1]] = j;
+        d3[axis] = layer;
+        const int n = find_cell(0, d3[0], d3[1], d3[2]);
+        const Node* node = n >= 0 && nodes_[n].count > 0 ? &nodes_[n] : nullptr;
+        if (node && node->plane_axis == axis && node->plane_coord == plane) {
+          // Planar in this plane: P's part must lie in its cover; cut P back to it where it does not.
+          for (int d = 0; d < 2; ++d) {
+            if (node->cover[2 * d] > part[d][0]) R[d][0] = node->cover[2 * d], cut = true;
+            if (node->cover[2 * d + 1] < part[d][1]) R[d][1] = node->cover[2 * d + 1], cut = true;
+          }
+          if (cut && !(R[0][0] <= keep[0][0] && R[0][1] >= keep[0][1] && R[1][0] <= keep[1][0] && R[1][1] >= keep[1][1]))
+            return false;
+          continue;
+        }
+        // Other surface, or none.
+        if (!cut_off(sq)) return false;
+        cut = true;
+      }
     if (!cut) {
-      if (!holds_triangle() || !(B[0] < plane && plane < B[1])) return false;
+      if (!(B[0] < plane && plane < B[1])) return false;
       lo[axis] = B[0];
       hi[axis] = B[1];
       for (int d = 0; d < 2; ++d) {
         lo[ax[d]] = R[d][0];
         hi[ax[d]] = R[d][1];
       }
+      out = {true, lo, hi};
       return true;
     }
   }

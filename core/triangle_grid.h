@@ -25,6 +25,8 @@
 #include <cmath>
 #include <cstdint>
 #include <string>
+#include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "huge_page_allocator.h"
@@ -202,16 +204,23 @@ class TriangleGrid {
     }
     return false;
   }
-  // flat_prism: a box P around an axis-plane triangle (axis; plane, its coordinate; tlo .. thi, its
-  // box in the plane's axes u = axis + 1, v = axis + 2, cyclic) such that every triangle listed in
-  // a level-0 cell P reaches lies in that plane and together they cover P's section of it: the
-  // surface inside P is one rectangle of the plane. A ball whose box (with twice query_flat's
-  // slack, as flat_around) lies in P meets the surface only in a convex piece of that rectangle,
-  // which flat_around would also have found, without reading a cell. P starts as the triangle's
-  // box grown by one cell in the plane and two across it, and shrinks away from the cells that
-  // hold other surface or leave a gap; false when it can no longer hold the triangle's box.
-  // O(cells P reaches); for building TriangleMesh's flat patches.
-  bool flat_prism(int axis, double plane, const double tlo[2], const double thi[2], Vec3& lo, Vec3& hi) const;
+  // cell_prism: a box P around the level-0 cell holding p (on the plane through p normal to axis)
+  // such that every triangle listed in a level-0 cell P reaches lies in that plane and together
+  // they cover P's section of it: the surface inside P is one rectangle of the plane. A ball whose
+  // box (with twice query_flat's slack, as flat_around) lies in P meets the surface only in a convex
+  // piece of that rectangle, which flat_around would also have found, without reading a cell. The
+  // cell must be planar in that plane; P starts as its cover grown by kPrismCells cells in the
+  // plane and twice that across it (spheres of a few cells, as on a fine mesh, fit), and shrinks
+  // away from the cells that hold other surface or leave a gap, never into the cover. False when
+  // there is none. For building TriangleMesh's flat patches: `cache` keeps each cell's answer and
+  // each column's nearest surface above and below, so a floor's cells cost O(cells) together.
+  static constexpr int kPrismCells = 4;
+  struct PrismCache {
+    struct Prism { bool ok; Vec3 lo, hi; };
+    std::unordered_map<uint64_t, Prism> cells;
+    std::unordered_map<uint64_t, std::pair<int, int>> columns;  // layers to the nearest surface above, below
+  };
+  bool cell_prism(int axis, const Vec3& p, Vec3& lo, Vec3& hi, PrismCache& cache) const;
   double pad() const { return pad_; }
   // The bit of the cell at offset (i, j, k), each in -1 .. 1, in a flat_hood or plane_hood mask.
   static int hood_bit(int64_t i, int64_t j, int64_t k) { return int((i + 1) * 9 + (j + 1) * 3 + (k + 1)); }

@@ -219,6 +219,7 @@ void TriangleMesh::build_flat_patches() {
   if (!flat_cells_ || grid_.empty()) return;
   std::vector<FlatPatch> patches(rec_.size());
   size_t built = 0;
+  TriangleGrid::PrismCache cache;
   for (int t = 0; t < triangle_slots(); ++t) {
     const Record& rec = rec_[t];
     if (!alive_[t] || rec.degenerate || rec.plane_axis < 0) continue;
@@ -230,8 +231,11 @@ void TriangleMesh::build_flat_patches() {
       tlo[d] = std::min({rec.g.a[a], rec.g.b[a], rec.g.c[a]});
       thi[d] = std::max({rec.g.a[a], rec.g.b[a], rec.g.c[a]});
     }
-    Vec3 lo, hi;
-    if (!grid_.flat_prism(axis, rec.g.a[axis], tlo, thi, lo, hi)) continue;
+    // The prism of the cell under the triangle's centroid, if it holds the triangle.
+    Vec3 centre = (rec.g.a + rec.g.b + rec.g.c) / 3.0, lo, hi;
+    centre[axis] = rec.g.a[axis];
+    if (!grid_.cell_prism(axis, centre, lo, hi, cache)) continue;
+    if (!(lo[u] <= tlo[0] && hi[u] >= thi[0] && lo[v] <= tlo[1] && hi[v] >= thi[1])) continue;
     FlatPatch& p = patches[t];
     // Inward to float: a box test passed in float coordinates is passed in the exact box.
     for (int a = 0; a < 3; ++a) {

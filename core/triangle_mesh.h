@@ -153,7 +153,7 @@ class TriangleMesh {
 
   enum class FlatFace { Touch, OutOfReach, Outside, Undecided };
   // A flat patch: an axis-plane triangle with the box around it inside which the surface is one
-  // rectangle of its plane (TriangleGrid::flat_prism), and what its face test reads, in two cache
+  // rectangle of its plane (TriangleGrid::cell_prism), and what its face test reads, in two cache
   // lines. A sphere resting on a floor touches the same triangle step after step; with the box
   // holding its ball, the triangle's face test alone decides its contact, without a cell look-up
   // (70 ns to 10 ns per query over the peer bed's floor).
