@@ -20,7 +20,7 @@ class MeshWall final : public Wall {
 
   std::string kind() const override { return "mesh"; }
   void touches_after(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const override;
-  double contact_cost() const override { return TriangleMesh::kContactCost; }
+  double contact_cost() const override { return mesh_.contact_cost(); }
   bool has_reach_test() const override { return true; }
   bool may_reach(const Vec3& x, double reach) const override { return mesh_.may_reach(pose_.to_body(x), reach); }
   double extent_about(const Vec3& centre) const override { return mesh_.extent_about(centre); }

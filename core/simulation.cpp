@@ -24,7 +24,8 @@ namespace {
 // the Hertz-Mindlin kernel) 10 more. Particle pass: a particle (its loads, stores and kick) 1, a
 // reverse entry 1, one in contact (its reaction's loads) 1 more, a particle with a wall on its
 // list 8 (the candidate walls' queries), and each contact it had at the last step with wall w 24
-// times w's contact_cost() (the contact's law, and the mesh walls' search: 3 against a plane's 1).
+// times w's contact_cost() (the contact's law and the wall's query: a plane's 1; a mesh's 1.75 on its
+// flat patches, 3 when searched).
 constexpr double kPairParticleCost = 3.0, kPairEntryCost = 1.0, kPairContactCost = 10.0;
 constexpr double kPassParticleCost = 1.0, kPassEntryCost = 1.0, kPassContactCost = 1.0, kWallListedCost = 8.0,
                  kWallContactCost = 24.0;

@@ -216,6 +216,7 @@ void TriangleMesh::index_all(double cell_size_m) {
 void TriangleMesh::build_flat_patches() {
   patches_ = {};
   patches_ready_ = false;
+  patch_count_ = 0;
   if (!flat_cells_ || grid_.empty()) return;
   std::vector<FlatPatch> patches(rec_.size());
   size_t built = 0;
@@ -263,6 +264,7 @@ void TriangleMesh::build_flat_patches() {
   if (built == 0) return;
   patches_ = std::move(patches);
   patches_ready_ = true;
+  patch_count_ = built;
 }
 
 bool TriangleMesh::flat_patch_box(int t, Vec3& lo, Vec3& hi) const {
@@ -273,11 +275,7 @@ bool TriangleMesh::flat_patch_box(int t, Vec3& lo, Vec3& hi) const {
   return true;
 }
 
-size_t TriangleMesh::flat_patch_count() const {
-  size_t n = 0;
-  for (const FlatPatch& p : patches_) n += p.lo[0] <= p.hi[0];
-  return n;
-}
+size_t TriangleMesh::flat_patch_count() const { return patch_count_; }
 
 void TriangleMesh::rebuild_index(double cell_size_m) { index_all(cell_size_m); }
 

@@ -47,10 +47,15 @@ struct TriangleMeshOptions {
 
 class TriangleMesh {
  public:
-  // A sphere's contact on a mesh costs about 3 of a plane's in the simulation's particle pass (the
-  // search and the law; measured on bench peer's settled bed): the walls built on a mesh report it
-  // as their Wall::contact_cost, for the split of particles between threads.
-  static constexpr double kContactCost = 3.0;
+  // What a sphere's contact on this mesh costs against a plane's in the simulation's particle pass
+  // (the query and the law), for the split of particles between threads: the walls built on a
+  // mesh report it as their Wall::contact_cost. Fitted on bench peer's settled bed on its STL floor
+  // so that one thread's cycles over the two shares match (docs/performance.md): 3 when contacts
+  // are searched (the grid's masks), 1.75 when most triangles have a flat patch.
+  static constexpr double kContactCost = 3.0, kPatchContactCost = 1.75;
+  double contact_cost() const {
+    return patches_ready_ && 2 * patch_count_ >= size_t(live_count_) ? kPatchContactCost : kContactCost;
+  }
 
   TriangleMesh() = default;
   // Throws std::invalid_argument naming the first bad triangle or vertex.
@@ -168,7 +173,7 @@ class TriangleMesh {
   static_assert(sizeof(FlatPatch) == 128, "a flat patch is two cache lines");
   void build_flat_patches();
   void drop_flat_patches() {
-    if (patches_ready_) patches_ = {}, patches_ready_ = false;
+    if (patches_ready_) patches_ = {}, patches_ready_ = false, patch_count_ = 0;
   }
   FlatFace patch_face(int t, const Vec3& x, double r, WallTouch& w) const;
 
@@ -203,6 +208,7 @@ class TriangleMesh {
   bool flat_cells_ = true;
   std::vector<FlatPatch> patches_;            // per slot, while patches_ready_
   bool patches_ready_ = false;
+  size_t patch_count_ = 0;                    // triangles with a patch, while patches_ready_
   double vertex_travel_m_ = 0.0;
   int64_t triangles_added_ = 0;
   int64_t moves_skipped_ = 0;

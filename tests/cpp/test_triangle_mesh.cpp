@@ -904,9 +904,13 @@ TEST(OneContactPerPatch, FlatPatchesHoldOnlyTheirPlaneAndEqualTheGeneralPath) {
     EXPECT_GT(touched, 1000);
     EXPECT_GT(decided, touched / 4) << decided << " of " << touched;
     // An edit drops the patches (the grid's masks decide alone); a rebuilt index has them again.
+    // The thread split's weight of a contact follows: a patch's, then a search's.
     const size_t patches = mesh.flat_patch_count();
+    EXPECT_EQ(mesh.contact_cost(), 2 * patches >= size_t(mesh.live_triangle_count()) ? TriangleMesh::kPatchContactCost
+                                                                                      : TriangleMesh::kContactCost);
     mesh.move_vertex(0, mesh.vertex(0) + Vec3(0.0, 0.0, 1e-4));
     EXPECT_EQ(mesh.flat_patch_count(), 0u);
+    EXPECT_EQ(mesh.contact_cost(), TriangleMesh::kContactCost);
     mesh.move_vertex(0, mesh.vertex(0) - Vec3(0.0, 0.0, 1e-4));
     mesh.rebuild_index();
     EXPECT_EQ(mesh.flat_patch_count(), patches);

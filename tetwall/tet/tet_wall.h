@@ -154,7 +154,7 @@ class TetWall : public Wall {
 
   std::string kind() const override { return "tet"; }
   void touches_after(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const override;
-  double contact_cost() const override { return TriangleMesh::kContactCost; }
+  double contact_cost() const override { return mesh_.contact_cost(); }
   bool has_reach_test() const override { return true; }
   bool may_reach(const Vec3& x, double reach) const override {
     const Vec3 xb = pose_.to_body(x);
