@@ -129,6 +129,28 @@ def test_without_liggghts_it_says_so(tmp_path):
     assert "tetwear alone" in out.stdout and "particle-steps/s" in out.stdout
 
 
+def test_rounds_repeat_each_case_in_both_codes(tmp_path):
+    # Two rounds of one case: both codes' blocks of both rounds count (the fastest one at least the
+    # whole runs' mean), one progress line per case, and the figures say how many rounds ran.
+    cmd = [tetwear_cli(), "bench", "peer", "--spheres", str(SPHERES), "--settle-steps", str(SETTLE), "--steps",
+           str(STEPS), "--blocks", str(BLOCKS), "--cases", f"plane_{SPHERES}", "--rounds", "2", "--json"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    fig = json.loads(out.stdout)
+    assert fig["rounds"] == 2 and fig["timed_blocks"] == BLOCKS
+    case = f"plane_{SPHERES}"
+    assert fig[f"tetwear_particle_steps_per_s_{case}"] >= fig[f"tetwear_particle_steps_per_s_whole_{case}"] > 0
+    assert out.stderr.count(f"{case} done") == 1
+    assert fig[f"tetwear_blocks_{case}"] == 2 * BLOCKS
+    if fig["liggghts_ran"]:
+        assert fig[f"liggghts_blocks_{case}"] == 2 * BLOCKS
+
+
+def test_bad_rounds_exit_2(tmp_path):
+    out = subprocess.run([tetwear_cli(), "bench", "peer", "--rounds", "0"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--rounds" in out.stderr
+
+
 def test_bad_blocks_exit_2(tmp_path):
     out = subprocess.run([tetwear_cli(), "bench", "peer", "--steps", "10", "--blocks", "11"], capture_output=True,
                          text=True, timeout=60)

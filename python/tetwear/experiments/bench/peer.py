@@ -12,7 +12,8 @@ equal blocks, and each code's rate is that of its fastest block: on a shared mac
 other load slows some blocks, and the fastest is the least disturbed (the whole run's rates are
 reported too, as `..._whole_...`). The codes run one after the other, alternating which goes first
 from case to case, so both see the machine in the same state; each ratio is measured within one
-invocation. After settling, both codes report
+invocation. With --rounds R each case runs R times in both codes, the order alternating from round
+to round, and each code's fastest block over all rounds counts. After settling, both codes report
 the bed's mean and top sphere height, translational kinetic energy and sphere-sphere contact count,
 so that a reader can check that both simulated the same bed.
 
@@ -61,6 +62,10 @@ def add_parser(sub) -> None:
     p.add_argument("--steps", type=int, default=20000, help="timed steps (default 20000)")
     p.add_argument("--blocks", type=int, default=5,
                    help="timed blocks the steps are split into; each code's fastest block counts (default 5)")
+    p.add_argument("--rounds", type=int, default=1,
+                   help="times each case runs in both codes, alternating which goes first; each code's fastest "
+                        "block over all rounds counts, so that one slow minute on this machine does not decide "
+                        "a ratio (default 1)")
     p.add_argument("--spheres", default=",".join(map(str, SIZES)),
                    help="sphere counts, comma-separated (default 2048,10240; layers of 32 x 32, the last "
                         "one partial)")
@@ -361,6 +366,9 @@ def run(args) -> int:
     if args.settle_steps < 0 or args.steps < 1 or not 1 <= args.blocks <= args.steps:
         print("bench peer: --settle-steps >= 0, --steps >= 1 and 1 <= --blocks <= --steps expected", file=sys.stderr)
         return 2
+    if args.rounds < 1:
+        print(f"bench peer: --rounds: expected 1 or more rounds, got {args.rounds}", file=sys.stderr)
+        return 2
     cases = [c.strip() for c in args.cases.split(",") if c.strip()] or case_names(sizes)
     for c in cases:
         try:
@@ -394,20 +402,28 @@ def _run(args, cases, exe, folder: Path) -> int:
     for k, name in enumerate(cases):
         floor, n, cores = parse_case(name)
         scene, script = files[name]
-        order = ["tetwear", "liggghts"] if k % 2 == 0 else ["liggghts", "tetwear"]
         res = {}
-        for code in order:
-            if code == "tetwear":
-                res[code] = run_tetwear(scene, cores, args.settle_steps, block_steps, blocks)
-            elif exe is not None:
-                res[code] = run_liggghts(exe, script, cores, args.settle_steps, block_steps, blocks)
+        for round_ in range(args.rounds):
+            order = ["tetwear", "liggghts"] if (k + round_) % 2 == 0 else ["liggghts", "tetwear"]
+            for code in order:
+                if code == "tetwear":
+                    r = run_tetwear(scene, cores, args.settle_steps, block_steps, blocks)
+                elif exe is not None:
+                    r = run_liggghts(exe, script, cores, args.settle_steps, block_steps, blocks)
+                else:
+                    continue
+                # Every round's blocks count; a round repeats the same run, so its bed is the same.
+                if code in res:
+                    res[code]["blocks"] += r["blocks"]
+                else:
+                    res[code] = r
         results[name] = res
         # Progress on stderr: a full run takes many minutes; stdout stays one table or one JSON object.
         done = ", ".join(f"{code} {sum(b[0] for b in r['blocks']):.3g} s" for code, r in res.items())
         print(f"bench peer: {name} done ({done} elapsed for the timed steps)", file=sys.stderr, flush=True)
 
     figures = {"liggghts_ran": exe is not None, "settle_steps": args.settle_steps, "timed_steps": blocks * block_steps,
-               "timed_blocks": blocks, "cpu_model": _cpu_model()}
+               "timed_blocks": blocks, "rounds": args.rounds, "cpu_model": _cpu_model()}
     if exe is not None:
         figures["liggghts_version"] = _liggghts_version(exe)
     rows = []
@@ -427,6 +443,8 @@ def _run(args, cases, exe, folder: Path) -> int:
         figures[f"tetwear_particle_steps_per_s_wall_{name}"] = t["rate_wall"]
         figures[f"tetwear_particle_steps_per_s_whole_{name}"] = t["rate_whole"]
         figures[f"tetwear_ms_per_step_{clock}_{name}"] = 1e3 * t["spheres"] / t["rate"]
+        for code, r in res.items():   # blocks over all rounds, of which the fastest counts
+            figures[f"{code}_blocks_{name}"] = len(r["blocks"])
         label = f"{floor}, {n} spheres, " + ("2 threads / 2 procs" if cores == 2 else "1 core")
         if "liggghts" in res:
             lg = res["liggghts"]
@@ -467,8 +485,9 @@ def _run(args, cases, exe, folder: Path) -> int:
         title = "bench peer: LIGGGHTS not run (--no-liggghts): tetwear alone"
     else:
         title = f"bench peer: LIGGGHTS not found ({args.liggghts} not on PATH): tetwear alone"
-    title += (f"; {args.settle_steps} steps settled, {blocks} x {block_steps} timed (rates: each code's fastest "
-              f"block)")
+    rounds = f", {args.rounds} rounds" if args.rounds > 1 else ""
+    title += (f"; {args.settle_steps} steps settled, {blocks} x {block_steps} timed{rounds} (rates: each code's "
+              f"fastest block)")
     report(title, rows, figures, args.json)
     return 0
 
