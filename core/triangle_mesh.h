@@ -161,7 +161,7 @@ class TriangleMesh {
   // rectangle of its plane (TriangleGrid::cell_prism), and what its face test reads, in two cache
   // lines. A sphere resting on a floor touches the same triangle step after step; with the box
   // holding its ball, the triangle's face test alone decides its contact, without a cell look-up
-  // (70 ns to 10 ns per query over the peer bed's floor).
+  // (77 ns to 16-21 ns per query over the peer bed's floor, in cache).
   struct alignas(64) FlatPatch {
     double edge[3][3];        // per edge: unit in-plane normal into the triangle (along the plane's
                               // axes u, v) and offset: edge . (x_u, x_v, 1) = distance inside it
