@@ -556,13 +556,8 @@ bool TriangleMesh::touch_again(const Vec3& x, double r, int64_t previous, std::v
   // face contact held by the flat path's margin is the one contact. If previous holds the
   // projection so, its face test decides exactly as the flat path's would; if not, the search runs.
   if (previous >= triangle_slots() || !alive_[previous]) return false;
+  if (touch_on_patch(x, r, previous, out)) return true;
   const int t = static_cast<int>(previous);
-  if (patches_ready_) {
-    WallTouch w;
-    const FlatFace f = patch_face(t, x, r, w);
-    if (f == FlatFace::Touch) out.push_back(w);
-    if (f == FlatFace::Touch || f == FlatFace::OutOfReach) return true;
-  }
   const Record& rec = rec_[t];
   if (rec.plane_axis < 0) return false;
   const int axis = rec.plane_axis;
