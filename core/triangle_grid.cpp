@@ -402,7 +402,7 @@ void TriangleGrid::plane_masks(int n, const int64_t c[3], uint32_t& hood, uint64
       for (int64_t k = -1; k <= 1; ++k) {
         const int64_t d[3] = {c[0] + i, c[1] + j, c[2] + k}, off[3] = {i, j, k};
         const int m = find_cell(0, d[0], d[1], d[2]);
-        const bool same = m >= 0 && nodes_[m].plane_axis == axis && nodes_[m].plane_coord == node.plane_coord;
+        const bool same = m >= 0 && planar_in(nodes_[m], axis, node.plane_coord);
         if (off[axis] != 0) {
           if (m < 0) hood |= uint32_t(1) << hood_bit(i, j, k);
           continue;
@@ -459,7 +459,7 @@ bool TriangleGrid::cell_prism(int axis, const Vec3& p, Vec3& lo, Vec3& hi, Prism
   out.ok = false;
   const int home = find_cell(0, c[0], c[1], c[2]);
   const double plane = p[axis];
-  if (home < 0 || nodes_[home].plane_axis != axis || nodes_[home].plane_coord != plane) return false;
+  if (home < 0 || !planar_in(nodes_[home], axis, plane)) return false;
   const int ax[2] = {(axis + 1) % 3, (axis + 2) % 3};
   const int64_t layer = c[axis];
   const int reach = 2 * kPrismCells + 1;  // layers a column is read across the plane, each way
@@ -546,7 +546,7 @@ bool TriangleGrid::cell_prism(int axis, const Vec3& p, Vec3& lo, Vec3& hi, Prism
         d3[axis] = layer;
         const int n = find_cell(0, d3[0], d3[1], d3[2]);
         const Node* node = n >= 0 && nodes_[n].count > 0 ? &nodes_[n] : nullptr;
-        if (node && node->plane_axis == axis && node->plane_coord == plane) {
+        if (node && planar_in(*node, axis, plane)) {
           // Planar in this plane: P's part must lie in its cover; cut P back to it where it does not.
           for (int d = 0; d < 2; ++d) {
             if (node->cover[2 * d] > part[d][0]) R[d][0] = node->cover[2 * d], cut = true;

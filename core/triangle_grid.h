@@ -297,8 +297,12 @@ class TriangleGrid {
   // of their clips), and no absent cell of the layer meets Q (a cover reaching a side would have
   // registered its triangle in the cell beyond it): the surface inside the box is the box's part of
   // Q, convex, and so is its part inside the ball.
+  // A planar cell of this plane (its triangles all in it, covering one rectangle of its square).
+  static bool planar_in(const Node& node, int axis, double plane) {
+    return node.plane_axis == axis && node.plane_coord == plane;
+  }
   static bool planar_around(const Node& node, int axis, double plane, const int64_t lo[3], const int64_t hi[3]) {
-    if (node.plane_axis != axis || node.plane_coord != plane) return false;
+    if (!planar_in(node, axis, plane)) return false;
     int layer[9], nl = 0;  // the reached cells of p's layer, as 3 (du + 1) + (dv + 1)
     const int u = (axis + 1) % 3, v = (axis + 2) % 3;
     for (int64_t i = lo[0]; i <= hi[0]; ++i)

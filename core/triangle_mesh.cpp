@@ -541,12 +541,16 @@ TriangleMesh::FlatFace TriangleMesh::patch_face(int t, const Vec3& x, double r, 
   return FlatFace::Touch;
 }
 
-bool TriangleMesh::touch_on_patch(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
-  if (!patches_ready_ || previous < 0 || previous >= triangle_slots() || !alive_[previous]) return false;
+bool TriangleMesh::decided_on_patch(int t, const Vec3& x, double r, std::vector<WallTouch>& out) const {
   WallTouch w;
-  const FlatFace f = patch_face(static_cast<int>(previous), x, r, w);
+  const FlatFace f = patch_face(t, x, r, w);
   if (f == FlatFace::Touch) out.push_back(w);
   return f == FlatFace::Touch || f == FlatFace::OutOfReach;
+}
+
+bool TriangleMesh::touch_on_patch(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
+  if (!patches_ready_ || previous < 0 || previous >= triangle_slots() || !alive_[previous]) return false;
+  return decided_on_patch(static_cast<int>(previous), x, r, out);
 }
 
 bool TriangleMesh::touch_again(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const {
@@ -556,8 +560,8 @@ bool TriangleMesh::touch_again(const Vec3& x, double r, int64_t previous, std::v
   // face contact held by the flat path's margin is the one contact. If previous holds the
   // projection so, its face test decides exactly as the flat path's would; if not, the search runs.
   if (previous >= triangle_slots() || !alive_[previous]) return false;
-  if (touch_on_patch(x, r, previous, out)) return true;
   const int t = static_cast<int>(previous);
+  if (patches_ready_ && decided_on_patch(t, x, r, out)) return true;
   const Record& rec = rec_[t];
   if (rec.plane_axis < 0) return false;
   const int axis = rec.plane_axis;

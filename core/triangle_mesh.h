@@ -176,6 +176,8 @@ class TriangleMesh {
     if (patches_ready_) patches_ = {}, patches_ready_ = false, patch_count_ = 0;
   }
   FlatFace patch_face(int t, const Vec3& x, double r, WallTouch& w) const;
+  // patch_face on live triangle t, its contact appended: true when the patch decided.
+  bool decided_on_patch(int t, const Vec3& x, double r, std::vector<WallTouch>& out) const;
 
   void touches_near(const Vec3& x, double r, std::vector<WallTouch>& out) const;
   // The flat path's face test of one triangle (touches_near's flat branch and touch_again).

@@ -403,15 +403,13 @@ def _run(args, cases, exe, folder: Path) -> int:
         floor, n, cores = parse_case(name)
         scene, script = files[name]
         res = {}
+        codes = ["tetwear", "liggghts"] if exe is not None else ["tetwear"]
         for round_ in range(args.rounds):
-            order = ["tetwear", "liggghts"] if (k + round_) % 2 == 0 else ["liggghts", "tetwear"]
-            for code in order:
+            for code in (codes if (k + round_) % 2 == 0 else codes[::-1]):
                 if code == "tetwear":
                     r = run_tetwear(scene, cores, args.settle_steps, block_steps, blocks)
-                elif exe is not None:
-                    r = run_liggghts(exe, script, cores, args.settle_steps, block_steps, blocks)
                 else:
-                    continue
+                    r = run_liggghts(exe, script, cores, args.settle_steps, block_steps, blocks)
                 # Every round's blocks count; a round repeats the same run, so its bed is the same.
                 if code in res:
                     res[code]["blocks"] += r["blocks"]
