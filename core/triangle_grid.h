@@ -80,16 +80,20 @@ class TriangleGrid {
   // The slack t was last registered with (m): 0 for triangles in an axis plane or over more than
   // kMoveCells cells, which must be moved at every change.
   double slack(int t) const { return placement_[t].slack; }
-  // May t, registered with `slack`, go from `before` to `after` without move()? `travel`: the summed
-  // largest corner-coordinate moves skipped since t was registered (0 after insert() and move());
-  // increased by this move's when the answer is yes.
-  static bool may_skip_move(double slack, double& travel, const TriangleCorners& before, const TriangleCorners& after) {
+  // May t, registered with `slack`, move its corners to `after` by `step` (corner_step) without
+  // move()? `travel`: the summed steps skipped since t was registered (0 after insert() and move());
+  // increased by this one when the answer is yes.
+  static bool may_skip_move(double slack, double& travel, double step, const TriangleCorners& after) {
     if (!(slack > 0.0) || in_axis_plane(after)) return false;
-    const double step = std::max({(after.a - before.a).cwiseAbs().maxCoeff(), (after.b - before.b).cwiseAbs().maxCoeff(),
-                                  (after.c - before.c).cwiseAbs().maxCoeff()});
     if (!(travel + step < slack)) return false;
     travel += step;
     return true;
+  }
+  // The largest corner-coordinate move from `before` to `after`: zero exactly when the corners are
+  // unchanged (the coordinates are finite).
+  static double corner_step(const TriangleCorners& before, const TriangleCorners& after) {
+    return std::max({(after.a - before.a).cwiseAbs().maxCoeff(), (after.b - before.b).cwiseAbs().maxCoeff(),
+                     (after.c - before.c).cwiseAbs().maxCoeff()});
   }
   // Do all three corners share one coordinate along some axis? (Only such triangles make flat cells.)
   static bool in_axis_plane(const TriangleCorners& g) {

@@ -134,10 +134,12 @@ void TriangleMesh::update_geometry(int t) {
 }
 
 void TriangleMesh::refresh_geometry(Record& rec) {
+  set_geometry(rec, TriangleCorners{vertices_[rec.v[0]], vertices_[rec.v[1]], vertices_[rec.v[2]]});
+}
+
+void TriangleMesh::set_geometry(Record& rec, const TriangleCorners& corners) {
   TriangleCorners& g = rec.g;
-  g.a = vertices_[rec.v[0]];
-  g.b = vertices_[rec.v[1]];
-  g.c = vertices_[rec.v[2]];
+  g = corners;
   const Vec3 n = cross(g.b - g.a, g.c - g.a);
   const double len = n.norm();
   const double longest2 = std::max({(g.b - g.a).squaredNorm(), (g.c - g.b).squaredNorm(), (g.a - g.c).squaredNorm()});
@@ -360,6 +362,7 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
   for (size_t i = 0; i < ids.size(); ++i)
     largest_move2 = std::max(largest_move2, (positions[i] - vertices_[ids[i]]).squaredNorm());
   vertex_travel_m_ += std::sqrt(largest_move2);
+  ++vertex_moves_;
   // The triangles around the moved vertices, each once: the caller's list, or found here with a
   // mark per slot rather than a sort (the order in which they are re-indexed changes nothing that
   // queries return). The buffers are kept between calls: wear moves a few vertices every step.
@@ -396,20 +399,23 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
     }
     const int t = touched[k];
     Record& rec = rec_[t];
-    const TriangleCorners old = rec.g;
+    // The new corners are read once (their vertex ids are in the record: no look-up of the
+    // triangle); the old ones are kept only for a triangle the index must move.
+    const TriangleCorners now{vertices_[rec.v[0]], vertices_[rec.v[1]], vertices_[rec.v[2]]};
+    const double step = TriangleGrid::corner_step(rec.g, now);
     // Corners unchanged (a wear step smaller than the coordinates' rounding, or a triangle of the
     // caller's list whose vertices did not move): neither the record nor the index has anything to
     // update. For a face in an axis plane the index would otherwise re-check its cells' flatness,
-    // clipping every triangle there. (Its vertex ids are in the record: no look-up of the triangle.)
-    if (vertices_[rec.v[0]] == old.a && vertices_[rec.v[1]] == old.b && vertices_[rec.v[2]] == old.c) continue;
+    // clipping every triangle there.
+    if (step == 0.0) continue;
     drop_flat_patches();
-    refresh_geometry(rec);
-    if (TriangleGrid::may_skip_move(rec.slack, rec.travel, old, rec.g)) {
+    if (TriangleGrid::may_skip_move(rec.slack, rec.travel, step, now)) {
       ++moves_skipped_;
-      continue;
+    } else {
+      regrid.push_back(t);
+      before.push_back(rec.g);
     }
-    regrid.push_back(t);
-    before.push_back(old);
+    set_geometry(rec, now);
   }
   for (size_t k = 0; k < regrid.size(); ++k) {
     grid_.move(regrid[k], before[k], rec_[regrid[k]].g, geometry());

@@ -112,8 +112,11 @@ class TriangleMesh {
   // Radius of a ball about c (body frame) that holds every triangle (for motion bounds).
   double extent_about(const Vec3& c) const;
   // Running bounds on how the surface changed since construction: the sum over move_vertices calls
-  // of the largest single vertex move (m), and the number of add_triangle calls.
+  // of the largest single vertex move (m), the number of those calls (each addition to the sum
+  // rounds: a bound that must hold exactly allows half an ulp per call), and the number of
+  // add_triangle calls.
   double vertex_travel_m() const { return vertex_travel_m_; }
+  int64_t vertex_moves() const { return vertex_moves_; }
   int64_t triangles_added() const { return triangles_added_; }
   // Triangle updates of move_vertices that left the index alone (moves within the triangle's slack,
   // see TriangleGrid::move), for tests and benchmarks.
@@ -128,6 +131,8 @@ class TriangleMesh {
   Vec3 normal(int t) const;  // unit outward normal
   // The corners of t in its own order, from the record a contact query has just read.
   const TriangleCorners& corners(int t) const { return rec_[t].g; }
+  // Triangle t's vertex ids, as triangle(t), from the record that holds its corners.
+  const int* corner_ids(int t) const { return rec_[t].v; }
   double area(int t) const;
   const std::vector<Vec3>& vertices() const { return vertices_; }
   // Live triangles only, compacted (for output).
@@ -188,6 +193,7 @@ class TriangleMesh {
   void check_triangle(const Vec3i& tri, const char* what) const;
   void update_geometry(int t);     // the record of t from its vertices
   void refresh_geometry(Record& rec);  // the same, for a record whose vertex ids are set
+  void set_geometry(Record& rec, const TriangleCorners& corners);  // the same, from its corners
   void registered(int t);          // the index has just registered t: its slack, no travel
   void index_all(double cell_size_m);
   double choose_cell_size() const;
@@ -212,6 +218,7 @@ class TriangleMesh {
   bool patches_ready_ = false;
   size_t patch_count_ = 0;                    // triangles with a patch, while patches_ready_
   double vertex_travel_m_ = 0.0;
+  int64_t vertex_moves_ = 0;
   int64_t triangles_added_ = 0;
   int64_t moves_skipped_ = 0;
 };

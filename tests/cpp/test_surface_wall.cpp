@@ -228,7 +228,8 @@ TEST(SweptVolume, MarkedIncidentTrianglesEqualTheSortedList) {
   Rng rng(11);
   const Mesh m = grid(12, 9, 1.0, 1.0);
   const VertexTriangles adj = build_vertex_triangles(static_cast<int>(m.x.size()), m.t);
-  std::vector<uint8_t> mark(m.t.size(), 0);
+  IdMarks mark;
+  mark.reserve_ids(m.t.size());
   std::vector<int> sorted, marked;
   for (int trial = 0; trial < 20; ++trial) {
     std::vector<int> vs;
@@ -237,7 +238,7 @@ TEST(SweptVolume, MarkedIncidentTrianglesEqualTheSortedList) {
     incident_triangles(adj, vs, sorted);
     incident_triangles(adj, vs, mark, marked);
     EXPECT_EQ(marked, sorted);
-    EXPECT_EQ(std::count(mark.begin(), mark.end(), 1), 0);  // the marks are cleared for the next call
+    EXPECT_TRUE(mark.all_clear());  // the marks are cleared for the next call
   }
 }
 
@@ -547,6 +548,12 @@ TEST(SweptVolume, CubicIsTheFullExpansionBitForBit) {
     ASSERT_EQ(std::memcmp(&got.c1, &expect.c1, sizeof(double)), 0) << "patch trial " << trial;
     ASSERT_EQ(std::memcmp(&got.c2, &expect.c2, sizeof(double)), 0) << "patch trial " << trial;
     ASSERT_EQ(std::memcmp(&got.c3, &expect.c3, sizeof(double)), 0) << "patch trial " << trial;
+    // Read from a contact mesh's records (the wall's path): the same corners, the same bits.
+    const TriangleMesh records(m.x, m.t);
+    const SweptCubic rec = swept_volume_cubic(records, d, incident);
+    ASSERT_EQ(std::memcmp(&rec.c1, &expect.c1, sizeof(double)), 0) << "records trial " << trial;
+    ASSERT_EQ(std::memcmp(&rec.c2, &expect.c2, sizeof(double)), 0) << "records trial " << trial;
+    ASSERT_EQ(std::memcmp(&rec.c3, &expect.c3, sizeof(double)), 0) << "records trial " << trial;
   }
 }
 
@@ -560,11 +567,85 @@ TEST(SweptVolume, SortUniqueMatchesSortAndUniqueOnDenseAndSparseIds) {
       std::vector<int> expect = ids;
       std::sort(expect.begin(), expect.end());
       expect.erase(std::unique(expect.begin(), expect.end()), expect.end());
-      std::vector<uint8_t> mark(static_cast<size_t>(range), 0);
+      IdMarks mark;
+      mark.reserve_ids(static_cast<size_t>(range));
       sort_unique(ids, mark);
       EXPECT_EQ(ids, expect) << "n " << n << " range " << range;
-      EXPECT_EQ(std::count(mark.begin(), mark.end(), 0), range) << "marks left set";
+      EXPECT_TRUE(mark.all_clear()) << "marks left set, n " << n << " range " << range;
     }
+}
+
+TEST(ExactSolver, EdgeBoundsFromTheTravelGiveTheUnboundedAnswersBitForBit) {
+  // One solver keeps each vertex's shortest edge and bounds it by the travel since; a fresh solver
+  // per update measures every fan. Over a run of updates whose fields grow until the edge limit
+  // binds (and binds at vertices measured long before), both must move every vertex by the same
+  // bits and report the same status. A bound that overstated an edge would let the kept solver
+  // skip a limit the fresh one applies.
+  auto same_bits = [](const Vec3& a, const Vec3& b) { return std::memcmp(a.data(), b.data(), sizeof(Vec3)) == 0; };
+  Problem p = random_problem(9, 1e-3);
+  const ExactSolver kept;
+  std::vector<int> moved = all_vertices(p.m.x.size());
+  double travel = 0.0;
+  int64_t moves = 0;
+  int limited = 0, unlimited = 0;
+  Rng rng(3);
+  for (int update = 0; update < 60; ++update) {
+    // Mostly small fields (the bound answers), some large ones (the limit binds).
+    const double f = update % 7 == 6 ? 2.0 : 1e-3 * rng.u(0.5, 1.5);
+    std::vector<Vec3> field(p.m.x.size());
+    for (auto& d : field) d = f * (1.0 / 8) * Vec3(rng.u(-0.2, 0.2), rng.u(-0.2, 0.2), rng.u(-1.0, 0.0));
+    const double target = 0.5 * f * (1.0 / 8) * rng.u(0.5, 1.5);
+    std::vector<Vec3> a = field, b = field;
+    const SweptMesh with_travel{p.m.x, p.m.t, p.adj, 77, travel, moves};
+    const SweptMesh without{p.m.x, p.m.t, p.adj};
+    const SolveReport ra = kept.solve(with_travel, moved, a, target);
+    const SolveReport rb = ExactSolver().solve(without, moved, b, target);
+    ASSERT_EQ(ra.status, rb.status) << "update " << update;
+    for (size_t v = 0; v < a.size(); ++v) ASSERT_TRUE(same_bits(a[v], b[v])) << "update " << update << " vertex " << v;
+    (ra.status == SolveStatus::step_limited ? limited : unlimited) += 1;
+    double largest = 0.0;
+    for (size_t v = 0; v < a.size(); ++v) {
+      p.m.x[v] += a[v];
+      largest = std::max(largest, a[v].norm());
+    }
+    travel += largest;
+    ++moves;
+  }
+  EXPECT_GT(limited, 0);
+  EXPECT_GT(unlimited, 30);
+}
+
+TEST(ExactSolver, AnEdgeThatShortenedAfterItWasMeasuredStillLimitsTheMove) {
+  // The centre vertex's shortest edge (h) is measured; a neighbour then moves 0.2 h towards it
+  // (edge 0.8 h, travel 0.2 h); a field that would move the centre 0.9 h must be limited. A bound
+  // that ignored the travel (h > 0.9 h) would let it through.
+  Mesh m = grid(4, 4, 1.0, 1.0);
+  const double h = 0.25;
+  const VertexTriangles adj = build_vertex_triangles(static_cast<int>(m.x.size()), m.t);
+  const int centre = 2 * 5 + 2, neighbour = 1 * 5 + 2;  // (0.5, 0.5) and (0.5, 0.25)
+  const ExactSolver kept;
+  std::vector<int> moved = {centre};
+  std::vector<Vec3> d(m.x.size(), Vec3::Zero());
+  d[centre] = Vec3(0.0, 0.0, -1e-6);
+  double travel = 0.0;
+  const SolveReport first = kept.solve(SweptMesh{m.x, m.t, adj, 5, travel, 0}, moved, d, 1e-9);
+  ASSERT_EQ(first.status, SolveStatus::converged);
+  m.x[centre] += d[centre];
+  travel += d[centre].norm();
+  m.x[neighbour] += Vec3(0.0, 0.2 * h, 0.0);
+  travel += 0.2 * h;
+  std::vector<Vec3> field(m.x.size(), Vec3::Zero());
+  field[centre] = Vec3(0.0, 0.0, -0.9 * h);
+  std::vector<int> all(m.t.size());
+  for (size_t t = 0; t < all.size(); ++t) all[t] = static_cast<int>(t);
+  const double target = swept_volume_cubic(m.x, m.t, field, all)(1.0);  // the root: s = 1
+  std::vector<Vec3> a = field, b = field;
+  const SolveReport ra = kept.solve(SweptMesh{m.x, m.t, adj, 5, travel, 2}, moved, a, target);
+  const SolveReport rb = ExactSolver().solve(SweptMesh{m.x, m.t, adj}, moved, b, target);
+  EXPECT_EQ(rb.status, SolveStatus::step_limited);
+  EXPECT_EQ(ra.status, SolveStatus::step_limited);
+  EXPECT_EQ(std::memcmp(a[centre].data(), b[centre].data(), sizeof(Vec3)), 0);
+  EXPECT_NEAR(a[centre].norm(), 0.8 * h, 1e-12);
 }
 
 TEST(ExactSolver, MatchesTheTargetTo1e9AcrossSeverities) {
@@ -936,7 +1017,7 @@ TEST(SurfaceWall, AnUpdateVisitsOnlyTheTrianglesAroundTheTouchedVertices) {
     }
     EXPECT_EQ(visited[0], visited[1]) << solver;
     // thesis: 2 calls x (3 vertices x 6 triangles) + 13 (the triangles around the three vertices)
-    // for the signed check; exact: 2 x 13 + 18 for the step limit.
+    // for the signed check; exact: the 13 of its cubic.
     EXPECT_LE(visited[1], 2 * 18 + 13) << solver;
   }
 }

@@ -226,24 +226,48 @@ double max_scale_by_edges(const SweptMesh& mesh, const std::vector<int>& moved, 
   return s_max;
 }
 
+}  // namespace
+
 // Might the scale s move some vertex v farther than its shortest edge, s |d_v| > edge_v? No when
 // s^2 |d_v|^2 <= edge_v^2 (1 - 1e-10) for every v: then s falls short of max_scale_by_edges's value
 // by far more than the rounding of its roots and quotients, so that test (the exact one, with a
 // root and a division per vertex) would not limit s either. Squares only: the common answer costs
 // neither.
-bool may_exceed_edges(const SweptMesh& mesh, const std::vector<int>& moved, const std::vector<Vec3>& d, double s,
-                      int64_t* triangles_visited) {
+//
+// edge_v^2 is first replaced by a lower bound, (e - 2 t)^2 (1 - 1e-9) from the edge e measured at an
+// earlier call and the travel t since (both ends of an edge moved at most t, which allows for the
+// rounding of the travel's sum), used while t < e / 4: the factor then covers the rounding of e,
+// t, the difference and the squares (relative 1e-15 at most). Where the test passes with the
+// bound, it passes with edge_v^2, so the answer is the same. Only where it does not is the
+// vertex's fan measured, and the measure kept. Its visits are not counted in triangles_visited:
+// which fans it measures depends on the history of the solver (a resumed run measures afresh),
+// the answer does not.
+bool ExactSolver::may_exceed_edges(const SweptMesh& mesh, const std::vector<int>& moved, const std::vector<Vec3>& d,
+                                   double s) const {
+  const double travel = mesh.vertex_travel_m;
+  const bool bounds = mesh.connectivity_id != 0 && travel >= 0.0;
+  if (bounds && (edge_connectivity_ != mesh.connectivity_id || edge_m_.size() != mesh.vertices.size())) {
+    edge_connectivity_ = mesh.connectivity_id;
+    edge_m_.assign(mesh.vertices.size(), 0.0);
+    edge_travel_m_.assign(mesh.vertices.size(), -1.0);
+    edge_moves_.assign(mesh.vertices.size(), 0);
+  }
+  const double half_ulp = 0.5 * std::numeric_limits<double>::epsilon() * travel;  // of any sum so far
   const double s2 = s * s;
   for (int v : moved) {
     const double len2 = d[v].squaredNorm();
     if (!(len2 > 0.0)) continue;
-    *triangles_visited += mesh.adjacency.count(v);
-    if (!(s2 * len2 <= shortest_edge2(mesh, v) * (1.0 - 1e-10))) return true;
+    if (bounds && edge_travel_m_[v] >= 0.0 && edge_travel_m_[v] <= travel && edge_moves_[v] <= mesh.vertex_moves) {
+      const double since = (travel - edge_travel_m_[v]) + double(mesh.vertex_moves - edge_moves_[v]) * half_ulp;
+      const double lower = edge_m_[v] - 2.0 * since;
+      if (since < 0.25 * edge_m_[v] && s2 * len2 <= lower * lower * (1.0 - 1e-9) * (1.0 - 1e-10)) continue;
+    }
+    const double edge2 = shortest_edge2(mesh, v);
+    if (bounds) edge_m_[v] = std::sqrt(edge2), edge_travel_m_[v] = travel, edge_moves_[v] = mesh.vertex_moves;
+    if (!(s2 * len2 <= edge2 * (1.0 - 1e-10))) return true;
   }
   return false;
 }
-
-}  // namespace
 
 ExactSolver::ExactSolver(ExactSolverParams p) : p_(p) {
   if (!(p_.relative_tolerance > 0.0)) throw std::invalid_argument("exact solver: relative_tolerance must be > 0");
@@ -260,7 +284,10 @@ SolveReport ExactSolver::solve(const SweptMesh& mesh, const std::vector<int>& mo
     scale_field(moved, displacement, 0.0);
     return r;
   }
-  const SweptCubic cubic = swept_volume_cubic(mesh.vertices, mesh.triangles, displacement, incident, &r.triangles_visited);
+  const SweptCubic cubic = mesh.records
+                               ? swept_volume_cubic(*mesh.records, displacement, incident, &r.triangles_visited)
+                               : swept_volume_cubic(mesh.vertices, mesh.triangles, displacement, incident,
+                                                    &r.triangles_visited);
   ++r.evaluations;
   // The root is found to a tighter tolerance than asked, so that the report (the cubic at the
   // scale applied) matches the target to the asked tolerance with room for rounding.
@@ -269,7 +296,7 @@ SolveReport ExactSolver::solve(const SweptMesh& mesh, const std::vector<int>& mo
   double s = root.s;
   bool limited = false;
   if (p_.max_move_edge_fraction > 0.0 && s > 0.0 &&
-      may_exceed_edges(mesh, moved, displacement, s / p_.max_move_edge_fraction, &r.triangles_visited)) {
+      may_exceed_edges(mesh, moved, displacement, s / p_.max_move_edge_fraction)) {
     const double s_max = p_.max_move_edge_fraction * max_scale_by_edges(mesh, moved, displacement, &r.triangles_visited);
     if (s > s_max) s = s_max, limited = true;
   }

@@ -28,6 +28,16 @@ struct SweptMesh {
   // wall of fixed connectivity), so a solver may reuse what it derived from them for the same moved
   // set. 0: no promise.
   uint64_t connectivity_id = 0;
+  // With a connectivity id: how far the wall's vertices have travelled, TriangleMesh's
+  // vertex_travel_m (the sum over moves of the largest move; negative: unknown) and vertex_moves
+  // (the number of those moves): between two calls no vertex moved farther than the difference in
+  // travel plus half an ulp of the travel per move in between. A solver may keep per-vertex lengths
+  // and bound their change by it.
+  double vertex_travel_m = -1.0;
+  int64_t vertex_moves = 0;
+  // The wall's contact mesh, when its records hold these vertices' positions for these triangles
+  // (TriangleMesh::corners, corner_ids): sums over triangles read them there. Null: the arrays.
+  const TriangleMesh* records = nullptr;
 };
 
 enum class SolveStatus {
@@ -51,7 +61,8 @@ struct SolveReport {
   double matched_m3 = 0.0;      // the solver's own measure at the end (thesis: absolute volumes)
   double swept_signed_m3 = 0.0; // signed swept volume of the final field: summed tetrahedra
                                 // (thesis), its cubic at the final scale (exact; equal to rounding)
-  int64_t triangles_visited = 0;// triangle visits, all evaluations together (locality check)
+  int64_t triangles_visited = 0;// triangle visits, all evaluations together (locality check; the
+                                // exact solver's check of its edge limit is not counted)
   bool failed() const {
     return status == SolveStatus::limit_reached || status == SolveStatus::no_solution ||
            status == SolveStatus::step_limited;
@@ -127,7 +138,18 @@ class ExactSolver final : public DisplacementSolver {
   const ExactSolverParams& params() const { return p_; }
 
  private:
+  // Might the scale s move some vertex farther than max_move_edge_fraction of its shortest edge?
+  bool may_exceed_edges(const SweptMesh& mesh, const std::vector<int>& moved, const std::vector<Vec3>& d,
+                        double s) const;
   ExactSolverParams p_;
+  // Per vertex, its shortest incident edge when last measured and the mesh's vertex travel and
+  // moves then (travel negative: not measured), for meshes of one connectivity id: the edge limit
+  // rarely binds, and a bound from the travel since (each end moved at most that far) answers most
+  // checks without visiting the vertex's triangles. A solver serves one wall at a time (each wall
+  // owns its own).
+  mutable uint64_t edge_connectivity_ = 0;
+  mutable std::vector<double> edge_m_, edge_travel_m_;
+  mutable std::vector<int64_t> edge_moves_;
 };
 
 // Result of the scalar root search, exposed for tests.

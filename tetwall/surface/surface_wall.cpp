@@ -83,8 +83,8 @@ SurfaceWall::SurfaceWall(std::vector<Vec3> vertices, std::vector<Vec3i> triangle
   offset_.assign(nv, Vec3::Zero());
   touched_flag_.assign(nv, 0);
   triangle_debris_.assign(triangles_.size(), 0.0);
-  triangle_mark_.assign(triangles_.size(), 0);
-  vertex_mark_.assign(nv, 0);
+  triangle_mark_.reserve_ids(triangles_.size());
+  vertex_mark_.reserve_ids(nv);
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -223,7 +223,8 @@ void SurfaceWall::update(double t, int64_t step) {
     for (int v : groups_[g]) scratch_[v] = sum;
   }
 
-  const SweptMesh sm{mesh_.vertices(), triangles_, adjacency_, connectivity_id_};
+  const SweptMesh sm{mesh_.vertices(), triangles_, adjacency_, connectivity_id_, mesh_.vertex_travel_m(),
+                     mesh_.vertex_moves(), &mesh_};
   last_report_ = solver_->solve(sm, moved, incident_, scratch_, target);
   const SolveReport& rep = last_report_;
 

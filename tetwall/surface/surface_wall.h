@@ -184,8 +184,8 @@ class SurfaceWall final : public Wall {
   std::vector<int> moved_;
   std::vector<int> moved_groups_;
   std::vector<int> incident_;
-  std::vector<uint8_t> triangle_mark_;    // all zero between calls
-  std::vector<uint8_t> vertex_mark_;      // all zero between calls (sort_unique of the moved set)
+  IdMarks triangle_mark_;                 // all clear between calls
+  IdMarks vertex_mark_;                   // all clear between calls (sort_unique of the moved set)
   std::vector<int> move_ids_;
   std::vector<Vec3> move_to_;
 

@@ -36,7 +36,7 @@ void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>
 }
 
 void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>& vertices,
-                        std::vector<uint8_t>& mark, std::vector<int>& out, bool ascending) {
+                        IdMarks& mark, std::vector<int>& out, bool ascending) {
   out.clear();
   // The vertices' rows are scattered (one patch per contact): a few rows ahead are prefetched.
   constexpr size_t ahead = 4;
@@ -45,15 +45,12 @@ void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>
     const int v = vertices[k];
     if (k + ahead < vertices.size()) __builtin_prefetch(adjacency.begin(vertices[k + ahead]));
     for (const int* t = adjacency.begin(v); t != adjacency.end(v); ++t)
-      if (!mark[*t]) {
-        mark[*t] = 1;
-        out.push_back(*t);
-      }
+      if (mark.insert(*t)) out.push_back(*t);
   }
   if (ascending) {
     sort_unique(out, mark);   // the marks are still set: sort_unique clears them
   } else {
-    for (int t : out) mark[t] = 0;
+    for (int t : out) mark.erase(t);
   }
 }
 
@@ -162,39 +159,84 @@ double swept_volume_signed(const std::vector<Vec3>& vertices, const std::vector<
   return v;
 }
 
-SweptCubic swept_volume_cubic(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,
-                              const std::vector<Vec3>& displacement, const std::vector<int>& subset,
-                              int64_t* triangles_visited) {
+namespace {
+
+// The cubic over `subset`: ids(i) gives the i-th triangle's three vertex ids, corners(i, ids) its
+// three corners (from the arrays, or from a contact mesh's records).
+template <class Ids, class Corners>
+SweptCubic cubic_over(const std::vector<int>& subset, const std::vector<Vec3>& displacement, Ids&& ids,
+                      Corners&& corners, int64_t* triangles_visited) {
   // Sums in registers (the result's memory would carry a store and a load from one triangle to
   // the next), in the same order as adding to c term by term.
   double c1 = 0.0, c2 = 0.0, c3 = 0.0;
-  Vec3 p[3], d[3];
-  int id[3];
-  // The triangles lie scattered over the wall (one patch per contact): a few ahead are prefetched.
-  constexpr size_t ahead = 8;
   const size_t n = subset.size();
   for (size_t i = 0; i < n; ++i) {
-    if (i + ahead < n) __builtin_prefetch(&triangles[subset[i + ahead]]);
-    corners(vertices, displacement, triangles[subset[i]], p, d, id);
+    const int* id = ids(i);
+    const Vec3 &d0 = displacement[id[0]], &d1 = displacement[id[1]], &d2 = displacement[id[2]];
+    const bool m0 = d0 != Vec3::Zero(), m1 = d1 != Vec3::Zero(), m2 = d2 != Vec3::Zero();
+    const int moving = m0 + m1 + m2;
+    if (moving == 0) continue;
+    const TriangleCorners& g = corners(i, id);
     // Most triangles at the rim of a moved patch have one moving corner. Its cubic is linear:
     // every second- and third-order term has a zero factor, and so do the stationary corners'
     // first-order terms, so the full expansion is d_m . n0 / -6 plus exact zeros (which cannot
     // change a sum that starts at +0). The same bits, without the expansion.
-    const int moving = (d[0] != Vec3::Zero()) + (d[1] != Vec3::Zero()) + (d[2] != Vec3::Zero());
-    if (moving <= 1) {
-      if (moving == 0) continue;
-      const int m = d[0] != Vec3::Zero() ? 0 : (d[1] != Vec3::Zero() ? 1 : 2);
-      const Vec3 a0 = p[1] - p[0], b0 = p[2] - p[0];
-      c1 += d[m].dot(a0.cross(b0)) / -6.0;
+    if (moving == 1) {
+      const Vec3& dm = m0 ? d0 : (m1 ? d1 : d2);
+      const Vec3 a0 = g.b - g.a, b0 = g.c - g.a;
+      c1 += dm.dot(a0.cross(b0)) / -6.0;
       continue;
     }
-    const SweptCubic ct = triangle_swept_cubic(p, d, id);
+    const Vec3 p[3] = {g.a, g.b, g.c}, d[3] = {d0, d1, d2};
+    const int order_id[3] = {id[0], id[1], id[2]};
+    const SweptCubic ct = triangle_swept_cubic(p, d, order_id);
     c1 += ct.c1, c2 += ct.c2, c3 += ct.c3;
   }
-  if (triangles_visited) *triangles_visited += static_cast<int64_t>(subset.size());
+  if (triangles_visited) *triangles_visited += static_cast<int64_t>(n);
   SweptCubic c;
   c.c1 = c1, c.c2 = c2, c.c3 = c3;
   return c;
+}
+
+}  // namespace
+
+SweptCubic swept_volume_cubic(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,
+                              const std::vector<Vec3>& displacement, const std::vector<int>& subset,
+                              int64_t* triangles_visited) {
+  // The triangles lie scattered over the wall (one patch per contact): a few ahead are prefetched.
+  constexpr size_t ahead = 8;
+  const size_t n = subset.size();
+  TriangleCorners g;
+  return cubic_over(
+      subset, displacement,
+      [&](size_t i) {
+        if (i + ahead < n) __builtin_prefetch(&triangles[subset[i + ahead]]);
+        return triangles[subset[i]].data();
+      },
+      [&](size_t, const int* id) -> const TriangleCorners& {
+        g.a = vertices[id[0]], g.b = vertices[id[1]], g.c = vertices[id[2]];
+        return g;
+      },
+      triangles_visited);
+}
+
+SweptCubic swept_volume_cubic(const TriangleMesh& mesh, const std::vector<Vec3>& displacement,
+                              const std::vector<int>& subset, int64_t* triangles_visited) {
+  // A record holds the triangle's ids and corners together (two cache lines, which the mesh's
+  // update of the same triangles reads next), where the arrays give four scattered rows.
+  constexpr size_t ahead = 8;
+  const size_t n = subset.size();
+  return cubic_over(
+      subset, displacement,
+      [&](size_t i) {
+        if (i + ahead < n) {
+          const char* next = reinterpret_cast<const char*>(&mesh.corners(subset[i + ahead]));
+          __builtin_prefetch(next);
+          __builtin_prefetch(next + 64);
+        }
+        return mesh.corner_ids(subset[i]);
+      },
+      [&](size_t i, const int*) -> const TriangleCorners& { return mesh.corners(subset[i]); }, triangles_visited);
 }
 
 double swept_volume_abs_thesis(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "core/sort_unique.h"
+#include "core/triangle_mesh.h"
 #include "core/vec.h"
 
 namespace tw {
@@ -55,13 +56,13 @@ VertexTriangles build_vertex_triangles(int vertex_count, const std::vector<Vec3i
 // incident triangles, independent of the mesh size.
 void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>& vertices,
                         std::vector<int>& out);
-// The same list built with a mark per triangle (`mark`: one byte per triangle, all zero on entry
+// The same list built with a mark per triangle (`mark`: room for every triangle, all clear on entry
 // and on return) instead of sorting every incidence: only the ~3x fewer distinct triangles are
 // sorted, and only when `ascending`. Cost O(k + u log u) for k incidences and u distinct triangles.
 // Ascending, the result is identical to the function above (callers that sum over it keep that
 // summation order); otherwise it is in the order the vertices' rows first name each triangle.
 void incident_triangles(const VertexTriangles& adjacency, const std::vector<int>& vertices,
-                        std::vector<uint8_t>& mark, std::vector<int>& out, bool ascending = true);
+                        IdMarks& mark, std::vector<int>& out, bool ascending = true);
 
 
 // Signed tetrahedron volume det(b - a, c - a, d - a) / 6: positive when d lies on the side that
@@ -107,6 +108,10 @@ double swept_volume_signed(const std::vector<Vec3>& vertices, const std::vector<
 SweptCubic swept_volume_cubic(const std::vector<Vec3>& vertices, const std::vector<Vec3i>& triangles,
                               const std::vector<Vec3>& displacement, const std::vector<int>& subset,
                               int64_t* triangles_visited = nullptr);
+// The same over a contact mesh whose records hold the triangles' current corners (the same
+// positions, the same corner order: the same bits), read there in one block per triangle.
+SweptCubic swept_volume_cubic(const TriangleMesh& mesh, const std::vector<Vec3>& displacement,
+                              const std::vector<int>& subset, int64_t* triangles_visited = nullptr);
 
 // The thesis's measure exactly as Listing D.2 computes it: for each moved vertex i in ascending
 // order, for each triangle incident to i (ascending), the absolute volume of the tetrahedron formed

@@ -363,8 +363,8 @@ int CollapseStrategy::check_move_all_pairs(const std::vector<int>& moved, const 
   return 2;
 }
 
-std::vector<uint8_t>& CollapseStrategy::id_mark(int ids) {
-  if (id_mark_.size() < static_cast<size_t>(ids)) id_mark_.resize(ids, 0);
+IdMarks& CollapseStrategy::id_mark(int ids) {
+  id_mark_.reserve_ids(static_cast<size_t>(ids));
   return id_mark_;
 }
 

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/sort_unique.h"
 #include "wear_strategy.h"
 
 namespace tw {
@@ -63,7 +64,7 @@ class CollapseStrategy final : public WearStrategy {
   // The exposed triangles at the moved nodes, sorted, each once (in scratch_tris_).
   std::vector<int>& triangles_at_moved(const std::vector<int>& moved);
   // sort_unique's marks, for ids below `ids`.
-  std::vector<uint8_t>& id_mark(int ids);
+  IdMarks& id_mark(int ids);
   // Triangle id's cached clearance still holds once the surface has travelled travel_after.
   bool clearance_holds(int id, double travel_after) const;
   // Drops the clearances of the triangles near those the wall added since the last call.
@@ -104,7 +105,7 @@ class CollapseStrategy final : public WearStrategy {
   // The travel after which every clearance held has expired: max of clearance_ref_ + clearance_ / 2.
   double clearance_horizon_ = 0.0;
   std::vector<Vec3i> scratch_loc_;
-  std::vector<uint8_t> id_mark_;          // sort_unique's marks (all zero between calls)
+  IdMarks id_mark_;                       // sort_unique's marks (all clear between calls)
 };
 
 }  // namespace tw
