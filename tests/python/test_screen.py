@@ -287,6 +287,18 @@ def test_bench_configurations_are_valid_scenes():
         assert all(w["solver"] == cfg.get("solver", "thesis") for w in scene.walls[:5])
 
 
+def test_bench_window_is_the_mean_of_its_blocks_each_at_its_fastest_round():
+    # The blocks are successive phases of the vibration: their times add up; the rounds replay the
+    # same steps, so only the fastest of each block counts. (wall s, CPU s) per block, steps 100.
+    from tetwear.experiments.bench import screen as bs
+    rounds = [[(0.010, 0.009), (0.030, 0.020), (0.020, 0.018)],
+              [(0.012, 0.008), (0.025, 0.026), (0.021, 0.017)]]
+    wall, cpu = bs.window_ms_per_step(rounds, 100)
+    assert wall == pytest.approx(1e3 * (0.010 + 0.025 + 0.020) / 300)
+    assert cpu == pytest.approx(1e3 * (0.008 + 0.020 + 0.017) / 300)
+    assert bs.window_ms_per_step(rounds[:1], 100)[1] == pytest.approx(1e3 * 0.047 / 300)
+
+
 def test_bench_update_intervals_are_the_surface_walls():
     from tetwear.experiments.bench import screen as bs
     cfgs = {cfg["label"]: cfg for cfg in bs.configurations(["surface"], [1, 5])}
@@ -305,7 +317,8 @@ def test_bench_update_intervals_are_the_surface_walls():
                                   ["bench", "screen", "--update-intervals", "0"],
                                   ["bench", "screen", "--update-intervals", "five"],
                                   ["bench", "screen", "--models", "tet", "--update-intervals", "5"],
-                                  ["bench", "screen", "--only", "surface_wear_sideways"]])
+                                  ["bench", "screen", "--only", "surface_wear_sideways"],
+                                  ["bench", "screen", "--rounds", "0"]])
 def test_bad_command_lines_exit_2(argv, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2

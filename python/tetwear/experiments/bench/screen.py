@@ -3,9 +3,14 @@ the bars, for each wall model with wear off and on, and for the surface wall at 
 segments along the bar (wear on), all in one run from one snapshot of the loaded screen.
 
 Every configuration is a fresh model of its scene with the same snapshot's particles
-(tetwear.experiments.screen_case), warmed up, then timed as the fastest of --repeats blocks of --steps steps
-(the least disturbed by other load on a shared machine); the blocks of all configurations are
-interleaved, so that load bursts do not fall on one of them. Both the wall-clock time and the CPU time
+(tetwear.experiments.screen_case), warmed up, then timed over --repeats successive blocks of --steps
+steps; by default 10 x 2,000 steps, one vibration period (0.2 s). The work per step follows the
+period's phase (how many contacts slide on the bars, so how much wears: from the snapshot the moved
+vertices per step go from about 60 to 200), so a configuration's figure is the mean over its blocks,
+and a window shorter than a period is flagged: its ratios weigh only part of the period. The blocks
+of all configurations are interleaved, so that load bursts do not fall on one of them; --rounds R
+replays the whole window R times from the snapshot (the same steps, so the same work) and counts the
+fastest of each block over the rounds, the least disturbed. Both the wall-clock time and the CPU time
 of the stepping thread are reported (with --threads above 1, of the process): on a machine with more
 runnable jobs than cores the wall time also counts the time spent waiting for a core, the CPU time
 does not, so the ratios are taken from the CPU times. Wear on uses the scene's own parameters
@@ -31,8 +36,13 @@ SEGMENTS_ALONG = (90, 180, 360)
 def add_parser(sub) -> None:
     p = sub.add_parser("screen", help="ms per step of the loaded vibrating screen: wall models, wear off/on, "
                                       "surface resolution")
-    p.add_argument("--steps", type=int, default=500, help="timed steps per block (default 500)")
-    p.add_argument("--repeats", type=int, default=3, help="timed blocks per configuration; the fastest counts")
+    p.add_argument("--steps", type=int, default=2000, help="timed steps per block (default 2000)")
+    p.add_argument("--repeats", type=int, default=10,
+                   help="successive timed blocks per configuration, their mean counts (default 10: with 2000 "
+                        "steps, one vibration period)")
+    p.add_argument("--rounds", type=int, default=1,
+                   help="replay the timed window this many times from the snapshot; each block's fastest round "
+                        "counts (default 1)")
     p.add_argument("--warmup", type=int, default=300, help="steps before timing (contact histories rebuild)")
     p.add_argument("--load-time", type=float, default=None, metavar="T",
                    help="make the snapshot here: fill the screen for T s (whole vibration periods; default: use the "
@@ -114,26 +124,42 @@ def prepare_configuration(cfg: dict, snap, warmup: int, threads: int):
     return model
 
 
+def window_ms_per_step(blocks: list, steps: int) -> tuple[float, float]:
+    """(wall, CPU) ms per step over the window: blocks[round][k] is (wall s, CPU s) of block k of
+    `steps` steps in that round; each block's fastest round counts, and the blocks are summed (they
+    are successive phases of the cycle, not repeats of one)."""
+    nblocks = len(blocks[0])
+    wall = sum(min(r[k][0] for r in blocks) for k in range(nblocks))
+    cpu = sum(min(r[k][1] for r in blocks) for k in range(nblocks))
+    return 1e3 * wall / (steps * nblocks), 1e3 * cpu / (steps * nblocks)
+
+
 def configuration_result(cfg: dict, model, blocks: list, steps: int) -> dict:
     from tetwear.experiments import screen_case as sc
-    wall, cpu = min(b[0] for b in blocks), min(b[1] for b in blocks)
+    wall_ms, cpu_ms = window_ms_per_step(blocks, steps)
     flow = sc.flow_measures(model)
     tris = [len(np.asarray(model.walls[i].surface()[1])) for i in sc.BAR_WALLS]
-    return {**cfg, "ms_per_step": 1e3 * wall / steps, "cpu_ms_per_step": 1e3 * cpu / steps,
+    return {**cfg, "ms_per_step": wall_ms, "cpu_ms_per_step": cpu_ms,
             "particles": flow["particles"], "on_screen": flow["on_screen"], "wall_contacts": flow["wall_contacts"],
             "bar_triangles": int(np.mean(tris)),
-            "cpu_us_per_particle_step": 1e6 * cpu / steps / max(1, flow["particles"])}
+            "cpu_us_per_particle_step": 1e3 * cpu_ms / max(1, flow["particles"])}
 
 
-def time_configurations(cfgs: list, snap, steps: int, repeats: int, warmup: int, threads: int) -> list:
-    """Every configuration's fastest block. The blocks are interleaved (one block of each
-    configuration per round), so that a burst of load on a shared machine slows all of them
-    alike instead of one, and the ratios between them stay meaningful."""
-    models = [prepare_configuration(c, snap, warmup, threads) for c in cfgs]
+def time_configurations(cfgs: list, snap, steps: int, repeats: int, warmup: int, threads: int,
+                        rounds: int = 1) -> list:
+    """Every configuration's mean CPU and wall time per step over `repeats` successive blocks, each
+    block's fastest of `rounds` replays from the snapshot. The blocks are interleaved (block k of
+    every configuration, then block k + 1), so that a burst of load on a shared machine slows all
+    of them alike instead of one, and the ratios between them stay meaningful."""
     blocks = [[] for _ in cfgs]
-    for _ in range(repeats):
-        for k, model in enumerate(models):
-            blocks[k].append(timed_block(model.sim, steps, threads))
+    for _ in range(rounds):
+        models = [prepare_configuration(c, snap, warmup, threads) for c in cfgs]
+        times = [[] for _ in cfgs]
+        for _ in range(repeats):
+            for k, model in enumerate(models):
+                times[k].append(timed_block(model.sim, steps, threads))
+        for k in range(len(cfgs)):
+            blocks[k].append(times[k])
     return [configuration_result(c, m, b, steps) for c, m, b in zip(cfgs, models, blocks)]
 
 
@@ -148,9 +174,10 @@ def run(args) -> int:
     if intervals != [1] and "surface" not in models:
         raise InputError("<command line>", "--update-intervals", "the surface model in --models (the intervals are "
                          "the surface wall's)", args.models)
-    if args.steps < 1 or args.repeats < 1 or args.warmup < 0:
-        raise InputError("<command line>", "--steps/--repeats/--warmup", "steps >= 1, repeats >= 1, warmup >= 0",
-                         f"{args.steps}/{args.repeats}/{args.warmup}")
+    if args.steps < 1 or args.repeats < 1 or args.warmup < 0 or args.rounds < 1:
+        raise InputError("<command line>", "--steps/--repeats/--warmup/--rounds",
+                         "steps >= 1, repeats >= 1, warmup >= 0, rounds >= 1",
+                         f"{args.steps}/{args.repeats}/{args.warmup}/{args.rounds}")
     t0 = time.perf_counter()
     load_s = 0.0
     if args.load_time is not None:
@@ -169,15 +196,23 @@ def run(args) -> int:
         if not wanted or any(w not in known for w in wanted):
             raise InputError("<command line>", "--only", f"labels among {', '.join(known)}", args.only)
         cfgs = [c for c in cfgs if c["label"] in wanted]
-    results = time_configurations(cfgs, snap, args.steps, args.repeats, args.warmup, args.threads)
+    results = time_configurations(cfgs, snap, args.steps, args.repeats, args.warmup, args.threads, args.rounds)
     by = {r["label"]: r for r in results}
 
+    scene = sc.load_scene(cfgs[0]["model"], overrides(cfgs[0]))
+    period_steps = sc.vibration_period_s(scene) / scene.dt_s()
+    window = args.steps * args.repeats
     figures = {"threads": args.threads, "snapshot_time_s": snap.time_s,
                "snapshot_particles": int(len(snap.radius)),
                "snapshot_on_screen": int(sc.on_screen_mask(snap.position).sum()),
-               "snapshot_make_s": load_s}
+               "snapshot_make_s": load_s, "timed_steps": window, "rounds": args.rounds,
+               "timed_periods": window / period_steps}
     rows = [("snapshot", f"t = {snap.time_s:g} s", f"{len(snap.radius)} particles, "
-             f"{figures['snapshot_on_screen']} on the bars")]
+             f"{figures['snapshot_on_screen']} on the bars"),
+            ("timed window", figures["timed_periods"], f"vibration periods ({window} steps from t = "
+             f"{snap.time_s:g} s + {args.warmup} steps)" + ("" if abs(figures["timed_periods"] - round(
+                 figures["timed_periods"])) < 1e-9 and window >= period_steps else
+                 ": not whole periods, so the ratios weigh only part of the cycle"))]
     for r in results:
         key = r["label"]
         for name in ("ms_per_step", "cpu_ms_per_step", "cpu_us_per_particle_step", "particles", "wall_contacts",
@@ -211,6 +246,7 @@ def run(args) -> int:
                          f"x CPU time for {r['bar_triangles'] / base['bar_triangles']:.2f} x triangles"))
     figures["peak_rss_mb"] = peak_rss_mb()
     rows.append(("peak memory", figures["peak_rss_mb"], "MB"))
-    report(f"bench screen: loaded vibrating screen, {args.threads} thread(s), best of {args.repeats} x "
-           f"{args.steps} steps", rows, figures, args.json)
+    report(f"bench screen: loaded vibrating screen, {args.threads} thread(s), mean of {args.repeats} x "
+           f"{args.steps} steps" + (f", each block's fastest of {args.rounds} rounds" if args.rounds > 1 else ""),
+           rows, figures, args.json)
     return 0
