@@ -8,7 +8,7 @@
 
 namespace tw {
 
-// One bit per possible id, all clear between uses: a set of ids that answers "seen?" in one load
+// One bit per possible id, all clear between uses: a set of ids that answers "new?" in one load
 // and lists its members in ascending order by reading 64 ids per word.
 class IdMarks {
  public:
@@ -16,8 +16,6 @@ class IdMarks {
   void reserve_ids(size_t n) {
     if (words_.size() * 64 < n) words_.resize((n + 63) / 64, 0);
   }
-  size_t capacity() const { return words_.size() * 64; }
-  bool test(int id) const { return (words_[word(id)] >> (id & 63)) & 1u; }
   // Sets the mark; true when it was clear (the id is new).
   bool insert(int id) {
     uint64_t& w = words_[word(id)];
