@@ -303,6 +303,9 @@ def test_bench_update_intervals_are_the_surface_walls():
     from tetwear.experiments.bench import screen as bs
     cfgs = {cfg["label"]: cfg for cfg in bs.configurations(["surface"], [1, 5])}
     assert "surface_every5_wear_on" in cfgs and "surface_every1_wear_on" not in cfgs
+    assert cfgs["surface_exact_every5_wear_on"]["solver"] == "exact" and "surface_exact_every1_wear_on" not in cfgs
+    scene = sc.load_scene("surface", bs.overrides(cfgs["surface_exact_every5_wear_on"]))
+    assert all(w["update_interval_steps"] == 5 and w["solver"] == "exact" for w in scene.walls[:5])
     scene = sc.load_scene("surface", bs.overrides(cfgs["surface_every5_wear_on"]))
     assert all(w["update_interval_steps"] == 5 for w in scene.walls[:5]) and scene.wear is not None
     scene = sc.load_scene("surface", bs.overrides(cfgs["surface_wear_on"]))

@@ -20,8 +20,9 @@ FILE, or one made here with --load-time T (the surface scene run with wear off t
 writes it). --update-intervals N,M adds the surface wall with wear on and its geometry updated
 every N, M steps instead of every step (the thesis's): the speed side of that trade. The surface wall
 with wear on is also timed with its `exact` solver (surface_exact_wear_on: the cubic in the scale
-factor solved in a bracket instead of the thesis's iteration); ratio_surface_exact_wear_on_over_off_cpu
-divides it by the surface wall with wear off (the solver only acts when the wall wears)."""
+factor solved in a bracket instead of the thesis's iteration, and surface_exact_every{N}_wear_on for
+each interval N); ratio_surface_exact_wear_on_over_off_cpu divides it by the surface wall with wear
+off (the solver only acts when the wall wears)."""
 from __future__ import annotations
 
 import time
@@ -79,6 +80,10 @@ def configurations(models, update_intervals=(1,)) -> list[dict]:
                             "segments_along": 180, "update_interval": n})
         out.append({"label": "surface_exact_wear_on", "model": "surface", "wear": True, "segments_along": 180,
                     "update_interval": 1, "solver": "exact"})
+        for n in update_intervals:
+            if n != 1:
+                out.append({"label": f"surface_exact_every{n}_wear_on", "model": "surface", "wear": True,
+                            "segments_along": 180, "update_interval": n, "solver": "exact"})
     return out
 
 
@@ -231,11 +236,13 @@ def run(args) -> int:
         figures["ratio_surface_exact_wear_on_over_off_cpu"] = ratio
         rows.append(("surface exact solver on / off", ratio, "x (CPU)"))
     for n in intervals:
-        if n != 1 and f"surface_every{n}_wear_on" in by and "surface_wear_off" in by:
-            ratio = by[f"surface_every{n}_wear_on"]["cpu_ms_per_step"] / by["surface_wear_off"]["cpu_ms_per_step"]
-            figures[f"ratio_surface_every{n}_wear_on_over_off_cpu"] = ratio
-            rows.append((f"surface every {n} steps on / off", ratio, "x (CPU; geometry updated every "
-                         f"{n} steps)"))
+        for solver, tag in (("", ""), ("exact_", "exact solver ")):
+            label = f"surface_{solver}every{n}_wear_on"
+            if n != 1 and label in by and "surface_wear_off" in by:
+                ratio = by[label]["cpu_ms_per_step"] / by["surface_wear_off"]["cpu_ms_per_step"]
+                figures[f"ratio_{label}_over_off_cpu"] = ratio
+                rows.append((f"surface {tag}every {n} steps on / off", ratio, "x (CPU; geometry updated every "
+                             f"{n} steps)"))
     if all(k in by for k in ["surface_wear_on"] + [f"surface{n}_wear_on" for n in SEGMENTS_ALONG if n != 180]):
         base = by["surface_wear_on"]
         for n in SEGMENTS_ALONG:
