@@ -296,15 +296,15 @@ class TriangleGrid {
       --count;
     }
   };
+  // A planar cell of this plane (its triangles all in it, covering one rectangle of its square).
+  static bool planar_in(const Node& node, int axis, double plane) {
+    return node.plane_axis == axis && node.plane_coord == plane;
+  }
   // flat_around at level 0: node is p's cell, lo .. hi the reached offsets (each in -1 .. 1).
   // Covers that are pairwise compatible are the cells' parts of one convex set Q (the intersection
   // of their clips), and no absent cell of the layer meets Q (a cover reaching a side would have
   // registered its triangle in the cell beyond it): the surface inside the box is the box's part of
   // Q, convex, and so is its part inside the ball.
-  // A planar cell of this plane (its triangles all in it, covering one rectangle of its square).
-  static bool planar_in(const Node& node, int axis, double plane) {
-    return node.plane_axis == axis && node.plane_coord == plane;
-  }
   static bool planar_around(const Node& node, int axis, double plane, const int64_t lo[3], const int64_t hi[3]) {
     if (!planar_in(node, axis, plane)) return false;
     int layer[9], nl = 0;  // the reached cells of p's layer, as 3 (du + 1) + (dv + 1)

@@ -130,11 +130,7 @@ void TriangleMesh::update_geometry(int t) {
   const Vec3i& tri = triangles_[t];
   Record& rec = rec_[t];
   for (int k = 0; k < 3; ++k) rec.v[k] = tri[k];
-  refresh_geometry(rec);
-}
-
-void TriangleMesh::refresh_geometry(Record& rec) {
-  set_geometry(rec, TriangleCorners{vertices_[rec.v[0]], vertices_[rec.v[1]], vertices_[rec.v[2]]});
+  set_geometry(rec, TriangleCorners{vertices_[tri[0]], vertices_[tri[1]], vertices_[tri[2]]});
 }
 
 void TriangleMesh::set_geometry(Record& rec, const TriangleCorners& corners) {
@@ -216,9 +212,7 @@ void TriangleMesh::index_all(double cell_size_m) {
 }
 
 void TriangleMesh::build_flat_patches() {
-  patches_ = {};
-  patches_ready_ = false;
-  patch_count_ = 0;
+  drop_flat_patches();
   if (!flat_cells_ || grid_.empty()) return;
   std::vector<FlatPatch> patches(rec_.size());
   size_t built = 0;

@@ -93,7 +93,8 @@ class TriangleMesh {
   // That shortcut alone: true when the triangle previous decided (appending its contact, or
   // nothing when out of reach), false when the search must run. Public for the tests.
   bool touch_again(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const;
-  // The first half of that shortcut: true when previous's flat patch decided it without the grid.
+  // The first half of that shortcut: true when previous's flat patch decided it without the grid
+  // (for the tests; touch_again runs it first).
   bool touch_on_patch(const Vec3& x, double r, int64_t previous, std::vector<WallTouch>& out) const;
   // Flat patches are built with the index and dropped at the first change of the surface (a worn
   // wall then uses the grid's masks alone). How many triangles have one (tests, benchmarks).
@@ -192,8 +193,7 @@ class TriangleMesh {
   TriangleGrid::Geometry geometry() const;  // the records' corners, for the index's bookkeeping
   void check_triangle(const Vec3i& tri, const char* what) const;
   void update_geometry(int t);     // the record of t from its vertices
-  void refresh_geometry(Record& rec);  // the same, for a record whose vertex ids are set
-  void set_geometry(Record& rec, const TriangleCorners& corners);  // the same, from its corners
+  void set_geometry(Record& rec, const TriangleCorners& corners);  // the same, from its new corners
   void registered(int t);          // the index has just registered t: its slack, no travel
   void index_all(double cell_size_m);
   double choose_cell_size() const;

@@ -583,10 +583,9 @@ TEST(ExactSolver, EdgeBoundsFromTheTravelGiveTheUnboundedAnswersBitForBit) {
   // skip a limit the fresh one applies.
   auto same_bits = [](const Vec3& a, const Vec3& b) { return std::memcmp(a.data(), b.data(), sizeof(Vec3)) == 0; };
   Problem p = random_problem(9, 1e-3);
+  TriangleMesh records(p.m.x, p.m.t);  // every move goes through it: its travel bounds them
   const ExactSolver kept;
   std::vector<int> moved = all_vertices(p.m.x.size());
-  double travel = 0.0;
-  int64_t moves = 0;
   int limited = 0, unlimited = 0;
   Rng rng(3);
   for (int update = 0; update < 60; ++update) {
@@ -596,20 +595,16 @@ TEST(ExactSolver, EdgeBoundsFromTheTravelGiveTheUnboundedAnswersBitForBit) {
     for (auto& d : field) d = f * (1.0 / 8) * Vec3(rng.u(-0.2, 0.2), rng.u(-0.2, 0.2), rng.u(-1.0, 0.0));
     const double target = 0.5 * f * (1.0 / 8) * rng.u(0.5, 1.5);
     std::vector<Vec3> a = field, b = field;
-    const SweptMesh with_travel{p.m.x, p.m.t, p.adj, 77, travel, moves};
-    const SweptMesh without{p.m.x, p.m.t, p.adj};
+    const SweptMesh with_travel{records.vertices(), p.m.t, p.adj, 77, &records};
+    const SweptMesh without{records.vertices(), p.m.t, p.adj};
     const SolveReport ra = kept.solve(with_travel, moved, a, target);
     const SolveReport rb = ExactSolver().solve(without, moved, b, target);
     ASSERT_EQ(ra.status, rb.status) << "update " << update;
     for (size_t v = 0; v < a.size(); ++v) ASSERT_TRUE(same_bits(a[v], b[v])) << "update " << update << " vertex " << v;
     (ra.status == SolveStatus::step_limited ? limited : unlimited) += 1;
-    double largest = 0.0;
-    for (size_t v = 0; v < a.size(); ++v) {
-      p.m.x[v] += a[v];
-      largest = std::max(largest, a[v].norm());
-    }
-    travel += largest;
-    ++moves;
+    std::vector<Vec3> to(a.size());
+    for (size_t v = 0; v < a.size(); ++v) to[v] = records.vertices()[v] + a[v];
+    records.move_vertices(moved, to);
   }
   EXPECT_GT(limited, 0);
   EXPECT_GT(unlimited, 30);
@@ -623,24 +618,25 @@ TEST(ExactSolver, AnEdgeThatShortenedAfterItWasMeasuredStillLimitsTheMove) {
   const double h = 0.25;
   const VertexTriangles adj = build_vertex_triangles(static_cast<int>(m.x.size()), m.t);
   const int centre = 2 * 5 + 2, neighbour = 1 * 5 + 2;  // (0.5, 0.5) and (0.5, 0.25)
+  TriangleMesh records(m.x, m.t);
   const ExactSolver kept;
   std::vector<int> moved = {centre};
   std::vector<Vec3> d(m.x.size(), Vec3::Zero());
   d[centre] = Vec3(0.0, 0.0, -1e-6);
-  double travel = 0.0;
-  const SolveReport first = kept.solve(SweptMesh{m.x, m.t, adj, 5, travel, 0}, moved, d, 1e-9);
+  const SolveReport first = kept.solve(SweptMesh{m.x, m.t, adj, 5, &records}, moved, d, 1e-9);
   ASSERT_EQ(first.status, SolveStatus::converged);
   m.x[centre] += d[centre];
-  travel += d[centre].norm();
+  records.move_vertices({centre}, {m.x[centre]});
   m.x[neighbour] += Vec3(0.0, 0.2 * h, 0.0);
-  travel += 0.2 * h;
+  records.move_vertices({neighbour}, {m.x[neighbour]});
+  ASSERT_NEAR(records.vertex_travel_m(), d[centre].norm() + 0.2 * h, 1e-15);  // the travel the bound sees
   std::vector<Vec3> field(m.x.size(), Vec3::Zero());
   field[centre] = Vec3(0.0, 0.0, -0.9 * h);
   std::vector<int> all(m.t.size());
   for (size_t t = 0; t < all.size(); ++t) all[t] = static_cast<int>(t);
   const double target = swept_volume_cubic(m.x, m.t, field, all)(1.0);  // the root: s = 1
   std::vector<Vec3> a = field, b = field;
-  const SolveReport ra = kept.solve(SweptMesh{m.x, m.t, adj, 5, travel, 2}, moved, a, target);
+  const SolveReport ra = kept.solve(SweptMesh{m.x, m.t, adj, 5, &records}, moved, a, target);
   const SolveReport rb = ExactSolver().solve(SweptMesh{m.x, m.t, adj}, moved, b, target);
   EXPECT_EQ(rb.status, SolveStatus::step_limited);
   EXPECT_EQ(ra.status, SolveStatus::step_limited);

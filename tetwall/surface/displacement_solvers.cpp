@@ -244,8 +244,9 @@ double max_scale_by_edges(const SweptMesh& mesh, const std::vector<int>& moved, 
 // the answer does not.
 bool ExactSolver::may_exceed_edges(const SweptMesh& mesh, const std::vector<int>& moved, const std::vector<Vec3>& d,
                                    double s) const {
-  const double travel = mesh.vertex_travel_m;
-  const bool bounds = mesh.connectivity_id != 0 && travel >= 0.0;
+  const bool bounds = mesh.connectivity_id != 0 && mesh.records;
+  const double travel = bounds ? mesh.records->vertex_travel_m() : 0.0;
+  const int64_t moves = bounds ? mesh.records->vertex_moves() : 0;
   if (bounds && (edge_connectivity_ != mesh.connectivity_id || edge_m_.size() != mesh.vertices.size())) {
     edge_connectivity_ = mesh.connectivity_id;
     edge_m_.assign(mesh.vertices.size(), 0.0);
@@ -257,13 +258,13 @@ bool ExactSolver::may_exceed_edges(const SweptMesh& mesh, const std::vector<int>
   for (int v : moved) {
     const double len2 = d[v].squaredNorm();
     if (!(len2 > 0.0)) continue;
-    if (bounds && edge_travel_m_[v] >= 0.0 && edge_travel_m_[v] <= travel && edge_moves_[v] <= mesh.vertex_moves) {
-      const double since = (travel - edge_travel_m_[v]) + double(mesh.vertex_moves - edge_moves_[v]) * half_ulp;
+    if (bounds && edge_travel_m_[v] >= 0.0 && edge_travel_m_[v] <= travel && edge_moves_[v] <= moves) {
+      const double since = (travel - edge_travel_m_[v]) + double(moves - edge_moves_[v]) * half_ulp;
       const double lower = edge_m_[v] - 2.0 * since;
       if (since < 0.25 * edge_m_[v] && s2 * len2 <= lower * lower * (1.0 - 1e-9) * (1.0 - 1e-10)) continue;
     }
     const double edge2 = shortest_edge2(mesh, v);
-    if (bounds) edge_m_[v] = std::sqrt(edge2), edge_travel_m_[v] = travel, edge_moves_[v] = mesh.vertex_moves;
+    if (bounds) edge_m_[v] = std::sqrt(edge2), edge_travel_m_[v] = travel, edge_moves_[v] = moves;
     if (!(s2 * len2 <= edge2 * (1.0 - 1e-10))) return true;
   }
   return false;

@@ -28,15 +28,12 @@ struct SweptMesh {
   // wall of fixed connectivity), so a solver may reuse what it derived from them for the same moved
   // set. 0: no promise.
   uint64_t connectivity_id = 0;
-  // With a connectivity id: how far the wall's vertices have travelled, TriangleMesh's
-  // vertex_travel_m (the sum over moves of the largest move; negative: unknown) and vertex_moves
-  // (the number of those moves): between two calls no vertex moved farther than the difference in
-  // travel plus half an ulp of the travel per move in between. A solver may keep per-vertex lengths
-  // and bound their change by it.
-  double vertex_travel_m = -1.0;
-  int64_t vertex_moves = 0;
   // The wall's contact mesh, when its records hold these vertices' positions for these triangles
-  // (TriangleMesh::corners, corner_ids): sums over triangles read them there. Null: the arrays.
+  // (TriangleMesh::corners, corner_ids) and every move of them went through it: sums over
+  // triangles read the corners there, and with a connectivity id a solver may keep per-vertex
+  // lengths and bound their change by its vertex travel (between two calls no vertex moved farther
+  // than the difference in vertex_travel_m plus half an ulp of it per vertex_moves in between).
+  // Null: the arrays alone.
   const TriangleMesh* records = nullptr;
 };
 

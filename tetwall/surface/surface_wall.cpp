@@ -223,8 +223,7 @@ void SurfaceWall::update(double t, int64_t step) {
     for (int v : groups_[g]) scratch_[v] = sum;
   }
 
-  const SweptMesh sm{mesh_.vertices(), triangles_, adjacency_, connectivity_id_, mesh_.vertex_travel_m(),
-                     mesh_.vertex_moves(), &mesh_};
+  const SweptMesh sm{mesh_.vertices(), triangles_, adjacency_, connectivity_id_, &mesh_};
   last_report_ = solver_->solve(sm, moved, incident_, scratch_, target);
   const SolveReport& rep = last_report_;
 

@@ -188,8 +188,7 @@ SweptCubic cubic_over(const std::vector<int>& subset, const std::vector<Vec3>& d
       continue;
     }
     const Vec3 p[3] = {g.a, g.b, g.c}, d[3] = {d0, d1, d2};
-    const int order_id[3] = {id[0], id[1], id[2]};
-    const SweptCubic ct = triangle_swept_cubic(p, d, order_id);
+    const SweptCubic ct = triangle_swept_cubic(p, d, id);
     c1 += ct.c1, c2 += ct.c2, c3 += ct.c3;
   }
   if (triangles_visited) *triangles_visited += static_cast<int64_t>(n);

@@ -165,6 +165,7 @@ def time_configurations(cfgs: list, snap, steps: int, repeats: int, warmup: int,
                 times[k].append(timed_block(model.sim, steps, threads))
         for k in range(len(cfgs)):
             blocks[k].append(times[k])
+    # The flow figures (particles, contacts) are the last round's, at the window's end.
     return [configuration_result(c, m, b, steps) for c, m, b in zip(cfgs, models, blocks)]
 
 
@@ -207,17 +208,18 @@ def run(args) -> int:
     scene = sc.load_scene(cfgs[0]["model"], overrides(cfgs[0]))
     period_steps = sc.vibration_period_s(scene) / scene.dt_s()
     window = args.steps * args.repeats
+    periods = window / period_steps
+    whole = window >= period_steps and abs(periods - round(periods)) < 1e-9
     figures = {"threads": args.threads, "snapshot_time_s": snap.time_s,
                "snapshot_particles": int(len(snap.radius)),
                "snapshot_on_screen": int(sc.on_screen_mask(snap.position).sum()),
                "snapshot_make_s": load_s, "timed_steps": window, "rounds": args.rounds,
-               "timed_periods": window / period_steps}
+               "timed_periods": periods}
     rows = [("snapshot", f"t = {snap.time_s:g} s", f"{len(snap.radius)} particles, "
              f"{figures['snapshot_on_screen']} on the bars"),
-            ("timed window", figures["timed_periods"], f"vibration periods ({window} steps from t = "
-             f"{snap.time_s:g} s + {args.warmup} steps)" + ("" if abs(figures["timed_periods"] - round(
-                 figures["timed_periods"])) < 1e-9 and window >= period_steps else
-                 ": not whole periods, so the ratios weigh only part of the cycle"))]
+            ("timed window", periods, f"vibration periods ({window} steps from t = {snap.time_s:g} s + "
+             f"{args.warmup} steps)" + ("" if whole else ": not whole periods, so the ratios weigh only part of "
+                                        "the cycle"))]
     for r in results:
         key = r["label"]
         for name in ("ms_per_step", "cpu_ms_per_step", "cpu_us_per_particle_step", "particles", "wall_contacts",
@@ -225,24 +227,21 @@ def run(args) -> int:
             figures[f"{key}_{name}"] = r[name]
         rows.append((key, r["cpu_ms_per_step"], f"CPU ms/step (wall {r['ms_per_step']:.3g} ms; {r['particles']} "
                      f"particles, {r['wall_contacts']} wall contacts, {r['bar_triangles']} triangles per bar)"))
+    def over_off(label: str, off: str, row: str, unit: str = "x (CPU)") -> None:
+        if label in by and off in by:
+            ratio = by[label]["cpu_ms_per_step"] / by[off]["cpu_ms_per_step"]
+            figures[f"ratio_{label}_over_off_cpu"] = ratio
+            rows.append((row, ratio, unit))
+
     for m in models:
-        on, off = by.get(f"{m}_wear_on"), by.get(f"{m}_wear_off")
-        if on and off:
-            ratio = on["cpu_ms_per_step"] / off["cpu_ms_per_step"]
-            figures[f"ratio_{m}_wear_on_over_off_cpu"] = ratio
-            rows.append((f"{m} wear on / off", ratio, "x (CPU)"))
-    if "surface_exact_wear_on" in by and "surface_wear_off" in by:
-        ratio = by["surface_exact_wear_on"]["cpu_ms_per_step"] / by["surface_wear_off"]["cpu_ms_per_step"]
-        figures["ratio_surface_exact_wear_on_over_off_cpu"] = ratio
-        rows.append(("surface exact solver on / off", ratio, "x (CPU)"))
+        over_off(f"{m}_wear_on", f"{m}_wear_off", f"{m} wear on / off")
+    over_off("surface_exact_wear_on", "surface_wear_off", "surface exact solver on / off")
     for n in intervals:
+        if n == 1:
+            continue
         for solver, tag in (("", ""), ("exact_", "exact solver ")):
-            label = f"surface_{solver}every{n}_wear_on"
-            if n != 1 and label in by and "surface_wear_off" in by:
-                ratio = by[label]["cpu_ms_per_step"] / by["surface_wear_off"]["cpu_ms_per_step"]
-                figures[f"ratio_{label}_over_off_cpu"] = ratio
-                rows.append((f"surface {tag}every {n} steps on / off", ratio, "x (CPU; geometry updated every "
-                             f"{n} steps)"))
+            over_off(f"surface_{solver}every{n}_wear_on", "surface_wear_off", f"surface {tag}every {n} steps on / off",
+                     f"x (CPU; geometry updated every {n} steps)")
     if all(k in by for k in ["surface_wear_on"] + [f"surface{n}_wear_on" for n in SEGMENTS_ALONG if n != 180]):
         base = by["surface_wear_on"]
         for n in SEGMENTS_ALONG:
