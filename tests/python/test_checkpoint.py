@@ -223,3 +223,41 @@ def test_resume_refuses_another_scene(scene_file, straight, tmp_path):
         Run(scene_file, tmp_path / "empty", quiet=True, resume=True).run()
     assert "--resume" in str(e.value)
     assert not (tmp_path / "empty").exists()
+
+
+# An interrupt (Ctrl-C, SIGTERM) lands between any two statements, so also inside an output's
+# writes. Each case interrupts the output of step 2000 (the first after the checkpoint at 1500) just
+# before or just after one of its files is written; the run must leave a checkpoint that matches its
+# files, and the resume must equal the uninterrupted run.
+@pytest.mark.parametrize("when", ["before", "after"])
+@pytest.mark.parametrize("target", ["particles_00004.vtu", "particles.pvd", "stats.csv"])
+def test_an_interrupt_inside_an_output_leaves_a_resumable_run(scene_file, straight, tmp_path, monkeypatch,
+                                                              target, when):
+    from tetwear.run import output
+    from tetwear.run.runner import Run
+    ref_out = straight[0]
+    out = tmp_path / "out"
+    real_text, real_particles = output.atomic_write_text, output.write_particles
+    def interrupting(real):
+        def write(path, *args, **kwargs):
+            hit = os.path.basename(str(path)) == target and stats_rows() == 4
+            if hit and when == "before":
+                raise KeyboardInterrupt
+            real(path, *args, **kwargs)
+            if hit and when == "after":
+                raise KeyboardInterrupt
+        return write
+
+    def stats_rows():   # rows on disk: 4 while output 4 (step 2000) is being written
+        p = out / "stats.csv"
+        return len(p.read_text().splitlines()) - 1 if p.exists() else 0
+
+    monkeypatch.setattr(output, "atomic_write_text", interrupting(real_text))
+    monkeypatch.setattr(output, "write_particles", interrupting(real_particles))
+    with pytest.raises(KeyboardInterrupt):
+        Run(scene_file, out, quiet=True).run()
+    monkeypatch.undo()
+    assert read_checkpoint(out / "checkpoint.twck")[0]["step"] >= 1500
+    Run(scene_file, out, quiet=True, resume=True).run()
+    assert read(out, "stats.csv") == read(ref_out, "stats.csv")
+    assert read(out, "particles.pvd") == read(ref_out, "particles.pvd")

@@ -260,12 +260,19 @@ class StatsTable:
             if extra:
                 raise RuntimeError(f"statistics columns changed during the run: new {extra}")
             row = {**{c: float("nan") for c in missing}, **row}
-        self.lines.append(",".join(_csv_value(row[c]) for c in self.columns))
-        self.write()
+        line = ",".join(_csv_value(row[c]) for c in self.columns)
+        # The row counts as written only once the file holds it: an interrupt inside the write
+        # leaves self.lines one short of the outputs, which tells the run not to checkpoint a row
+        # the file may lack.
+        self._write([*self.lines, line])
+        self.lines.append(line)
 
     def write(self):
+        self._write(self.lines)
+
+    def _write(self, lines: list[str]):
         header = ",".join(self.columns or [])
-        atomic_write_text(self.path, "\n".join([header, *self.lines]) + "\n", durable=False)
+        atomic_write_text(self.path, "\n".join([header, *lines]) + "\n", durable=False)
 
     def load(self, n_rows: int):
         """Keeps the header and the first n_rows rows of an existing file (resume)."""
