@@ -124,8 +124,12 @@ double first_root(const double c[4], double hi) {
   for (int i = 1; i < nb; ++i) {
     if (cubic(c, br[i]) > 0.0) continue;
     double a = br[i - 1], b = br[i];
+    // Until a and b are neighbouring doubles (the midpoint then rounds to one of them: b - a, one
+    // ulp, never falls below 1e-16 b, so that test alone ran all 200 halvings with nothing left
+    // to halve after about 60).
     for (int it = 0; it < 200 && b - a > 1e-16 * b; ++it) {
       const double m = 0.5 * (a + b);
+      if (!(m > a && m < b)) break;
       (cubic(c, m) > 0.0 ? a : b) = m;
     }
     return b;
