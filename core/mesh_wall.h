@@ -25,7 +25,10 @@ class MeshWall final : public Wall {
   bool may_reach(const Vec3& x, double reach) const override { return mesh_.may_reach(pose_.to_body(x), reach); }
   double extent_about(const Vec3& centre) const override { return mesh_.extent_about(centre); }
   // Edits through mesh() between runs: moves count as travel, added triangles as jumps.
-  SurfaceChange surface_change() const override { return {mesh_.vertex_travel_m(), mesh_.triangles_added()}; }
+  uint64_t mark_surface() override { return mesh_.start_window(); }
+  SurfaceChange surface_change(uint64_t since) const override {
+    return {mesh_.travel_since(since), mesh_.added_since(since)};
+  }
 
   // Contact statistics: every contact record of this wall (serially, after the forces).
   bool wants_contact_records() const override { return true; }

@@ -151,6 +151,8 @@ class TriangleGrid {
   void query(const Vec3& x, double r, Visit&& visit) const {
     query(x, r, [](int) {}, visit);
   }
+  // True when query(x, r) would visit any triangle; stops at the first.
+  bool any_within(const Vec3& x, double r) const;
 
   // Flat cells: a level-0 cell whose triangles all lie exactly in one axis-aligned plane (every
   // vertex has the same coordinate along that axis) and cover the cell's section of that plane
@@ -495,6 +497,10 @@ class TriangleGrid {
   template <class Prefetch, class Visit>
   void scan0(const Range& R, const Vec3& x, double r, double slack, Found& found, Prefetch& prefetch,
              Visit& visit) const;
+  // Calls hit(t) for each entry of level-0 node n (cell cc) whose box lies within sqrt(reach2) of
+  // x, in the cell's order; true as soon as a hit returns true.
+  template <class Hit>
+  bool cell_entries_within(const Node& n, const int64_t cc[3], const Vec3& x, double reach2, Hit&& hit) const;
   template <class Prefetch, class Visit>
   void scan(int level, const Range& R, const Vec3& x, double r, double slack, Found& found, Prefetch& prefetch,
             Visit& visit) const;
@@ -724,39 +730,73 @@ void TriangleGrid::scan0(const Range& R, const Vec3& x, double r, double slack, 
     for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
       for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k, ++c) {
         if (node[c] < 0) continue;
-        const Node& n = nodes_[node[c]];
         const int64_t cc[3] = {i, j, k};
-        Vec3 base, lo, hi;
-        double size;
-        frame(0, cc, base, size);
-        node_box(n, base, size, lo, hi);
-        if (box_distance2(x, lo, hi) > reach2) continue;
-        // The ball in this cell's fractions: entries whose boxes it cannot reach are skipped
-        // without touching their triangles.
-        const double inv = 1.0 / size;
-        const Vec3 u = (x - base) * inv;
-        const double ur2 = reach2 * inv * inv, ur = std::sqrt(ur2);
-        // The ball's box in the entries' 16-bit units: integer compares reject most entries.
-        int32_t qlo[3], qhi[3];
-        for (int a = 0; a < 3; ++a) {
-          qlo[a] = static_cast<int32_t>(std::clamp(std::floor((u[a] - ur) * kQuant), -1.0, kQuant + 1.0));
-          qhi[a] = static_cast<int32_t>(std::clamp(std::ceil((u[a] + ur) * kQuant), -1.0, kQuant + 1.0));
-        }
-        for (int e = 0; e < n.count; ++e) {
-          const Entry& en = n.entry(e);
-          if ((en.hi[0] < qlo[0]) | (en.lo[0] > qhi[0]) | (en.hi[1] < qlo[1]) | (en.lo[1] > qhi[1]) |
-              (en.hi[2] < qlo[2]) | (en.lo[2] > qhi[2]))
-            continue;
-          double d2 = 0.0;
-          for (int a = 0; a < 3; ++a) {
-            const double elo = en.lo[a] * (1.0 / kQuant), ehi = en.hi[a] * (1.0 / kQuant);
-            const double d = u[a] < elo ? elo - u[a] : (u[a] > ehi ? u[a] - ehi : 0.0);
-            d2 += d * d;
-          }
-          if (d2 <= ur2 && found.add(en.tri)) prefetch(en.tri);
-        }
+        cell_entries_within(nodes_[node[c]], cc, x, reach2, [&](int t) {
+          if (found.add(t)) prefetch(t);
+          return false;
+        });
       }
   for (int f = first; f < found.size(); ++f) visit(found[f]);
+}
+
+template <class Hit>
+bool TriangleGrid::cell_entries_within(const Node& n, const int64_t cc[3], const Vec3& x, double reach2,
+                                       Hit&& hit) const {
+  Vec3 base, lo, hi;
+  double size;
+  frame(0, cc, base, size);
+  node_box(n, base, size, lo, hi);
+  if (box_distance2(x, lo, hi) > reach2) return false;
+  // The ball in this cell's fractions: entries whose boxes it cannot reach are skipped without
+  // touching their triangles.
+  const double inv = 1.0 / size;
+  const Vec3 u = (x - base) * inv;
+  const double ur2 = reach2 * inv * inv, ur = std::sqrt(ur2);
+  // The ball's box in the entries' 16-bit units: integer compares reject most entries.
+  int32_t qlo[3], qhi[3];
+  for (int a = 0; a < 3; ++a) {
+    qlo[a] = static_cast<int32_t>(std::clamp(std::floor((u[a] - ur) * kQuant), -1.0, kQuant + 1.0));
+    qhi[a] = static_cast<int32_t>(std::clamp(std::ceil((u[a] + ur) * kQuant), -1.0, kQuant + 1.0));
+  }
+  for (int e = 0; e < n.count; ++e) {
+    const Entry& en = n.entry(e);
+    if ((en.hi[0] < qlo[0]) | (en.lo[0] > qhi[0]) | (en.hi[1] < qlo[1]) | (en.lo[1] > qhi[1]) |
+        (en.hi[2] < qlo[2]) | (en.lo[2] > qhi[2]))
+      continue;
+    double d2 = 0.0;
+    for (int a = 0; a < 3; ++a) {
+      const double elo = en.lo[a] * (1.0 / kQuant), ehi = en.hi[a] * (1.0 / kQuant);
+      const double d = u[a] < elo ? elo - u[a] : (u[a] > ehi ? u[a] - ehi : 0.0);
+      d2 += d * d;
+    }
+    if (d2 <= ur2 && hit(en.tri)) return true;
+  }
+  return false;
+}
+
+inline bool TriangleGrid::any_within(const Vec3& x, double r) const {
+  if (live_nodes_ == 0) return false;
+  const double slack = pad_ + 1e-9 * r;
+  Vec3 lo, hi;
+  if (!ball_box_clip(x, r, root_lo_, root_hi_, slack, lo, hi)) return false;
+  const Range R = range0(lo, hi);
+  if (R.count() > kDirect) {  // a ball of many cells: the full query (rare for a sphere's reach)
+    bool any = false;
+    query(x, r, [&](int) { any = true; });
+    return any;
+  }
+  int node[kDirect];
+  lookup0(R, node);
+  const double reach2 = (r + slack) * (r + slack);
+  int c = 0;
+  for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
+    for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
+      for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k, ++c) {
+        if (node[c] < 0) continue;
+        const int64_t cc[3] = {i, j, k};
+        if (cell_entries_within(nodes_[node[c]], cc, x, reach2, [](int) { return true; })) return true;
+      }
+  return false;
 }
 
 template <class Prefetch, class Visit>

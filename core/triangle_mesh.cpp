@@ -1,6 +1,7 @@
 #include "triangle_mesh.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -338,6 +339,46 @@ void TriangleMesh::remove_triangle(int t) {
 
 void TriangleMesh::move_vertex(int v, const Vec3& x) { move_vertices({v}, {x}); }
 
+namespace {
+std::atomic<uint64_t> next_window{1};
+}  // namespace
+
+uint64_t TriangleMesh::start_window() {
+  window_ = next_window.fetch_add(1, std::memory_order_relaxed);
+  window_travel_m_ = 0.0;
+  window_added_from_ = triangles_added_;
+  return window_;
+}
+
+double TriangleMesh::travel_since(uint64_t token) const {
+  return token != 0 && token == window_ ? window_travel_m_ : std::numeric_limits<double>::infinity();
+}
+
+int64_t TriangleMesh::added_since(uint64_t token) const {
+  return token != 0 && token == window_ ? triangles_added_ - window_added_from_ : -1;
+}
+
+// Called before the vertices take their new positions. A vertex's path is the sum of its moves'
+// lengths: each addition rounds by a relative 1e-16, far inside the 1% margin the candidate lists
+// keep on the skin.
+void TriangleMesh::note_window_paths(const std::vector<int>& ids, const std::vector<Vec3>& positions) {
+  if (window_path_.size() < vertices_.size()) {
+    window_path_.resize(vertices_.size(), 0.0);
+    window_stamp_.resize(vertices_.size(), 0);
+  }
+  double longest = window_travel_m_;
+  for (size_t i = 0; i < ids.size(); ++i) {
+    const int v = ids[i];
+    if (window_stamp_[v] != window_) {
+      window_stamp_[v] = window_;
+      window_path_[v] = 0.0;
+    }
+    window_path_[v] += (positions[i] - vertices_[v]).norm();
+    longest = std::max(longest, window_path_[v]);
+  }
+  window_travel_m_ = longest;
+}
+
 void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<Vec3>& positions,
                                  const std::vector<int>* around) {
   if (ids.size() != positions.size())
@@ -357,6 +398,7 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
     largest_move2 = std::max(largest_move2, (positions[i] - vertices_[ids[i]]).squaredNorm());
   vertex_travel_m_ += std::sqrt(largest_move2);
   ++vertex_moves_;
+  if (window_ != 0) note_window_paths(ids, positions);
   // The triangles around the moved vertices, each once: the caller's list, or found here with a
   // mark per slot rather than a sort (the order in which they are re-indexed changes nothing that
   // queries return). The buffers are kept between calls: wear moves a few vertices every step.
@@ -740,6 +782,7 @@ void TriangleMesh::load_state(StateReader& r) {
   const double angle = r.get<double>();
   if (alive.size() != triangles.size()) throw std::runtime_error("checkpoint is corrupt: triangle mesh flags");
   vertices_ = std::move(vertices);
+  window_ = 0;   // the vertices jumped: a window open before the load no longer bounds them
   triangles_ = std::move(triangles);
   alive_ = std::move(alive);
   free_slots_ = std::move(free_slots);

@@ -105,10 +105,7 @@ class TriangleMesh {
   // False only when no live triangle lies within `reach` of x (body frame): the test by which the
   // simulation keeps a wall off a particle's candidate list until the next neighbour-list rebuild.
   bool may_reach(const Vec3& x, double reach) const {
-    if (!(reach > 0.0) || !grid_.reaches(x, reach)) return false;
-    bool any = false;
-    grid_.query(x, reach, [&](int) { any = true; });
-    return any;
+    return reach > 0.0 && grid_.reaches(x, reach) && grid_.any_within(x, reach);
   }
   // Radius of a ball about c (body frame) that holds every triangle (for motion bounds).
   double extent_about(const Vec3& c) const;
@@ -117,6 +114,16 @@ class TriangleMesh {
   // rounds: a bound that must hold exactly allows half an ulp per call), and the number of
   // add_triangle calls.
   double vertex_travel_m() const { return vertex_travel_m_; }
+  // Change windows, for a wall's candidate lists (core/wall_candidates.h). start_window() starts one
+  // and returns its token, unique in the process. travel_since(token) bounds how far any point of a
+  // live triangle has moved since: the longest path of one vertex (a point of a triangle moves by a
+  // convex combination of its corners' moves), far tighter than vertex_travel_m's sum of each
+  // call's largest move when successive calls move different vertices. added_since(token) counts
+  // the triangles added. A token that is not the last one started gets infinity and added_since
+  // -1: a later start ended its window. Outside a window moves pay nothing for it.
+  uint64_t start_window();
+  double travel_since(uint64_t token) const;
+  int64_t added_since(uint64_t token) const;
   int64_t vertex_moves() const { return vertex_moves_; }
   int64_t triangles_added() const { return triangles_added_; }
   // Triangle updates of move_vertices that left the index alone (moves within the triangle's slack,
@@ -193,6 +200,7 @@ class TriangleMesh {
   TriangleGrid::Geometry geometry() const;  // the records' corners, for the index's bookkeeping
   void check_triangle(const Vec3i& tri, const char* what) const;
   void update_geometry(int t);     // the record of t from its vertices
+  void note_window_paths(const std::vector<int>& ids, const std::vector<Vec3>& positions);  // start_window
   void set_geometry(Record& rec, const TriangleCorners& corners);  // the same, from its new corners
   void registered(int t);          // the index has just registered t: its slack, no travel
   void index_all(double cell_size_m);
@@ -219,6 +227,13 @@ class TriangleMesh {
   size_t patch_count_ = 0;                    // triangles with a patch, while patches_ready_
   double vertex_travel_m_ = 0.0;
   int64_t vertex_moves_ = 0;
+  // The change window (start_window): its token (0: none), its longest vertex path, the triangles
+  // added before it, and per vertex the path in it (valid where window_stamp_ is the token).
+  uint64_t window_ = 0;
+  double window_travel_m_ = 0.0;
+  int64_t window_added_from_ = 0;
+  std::vector<double> window_path_;
+  std::vector<uint64_t> window_stamp_;
   int64_t triangles_added_ = 0;
   int64_t moves_skipped_ = 0;
 };

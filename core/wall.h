@@ -20,9 +20,9 @@ struct WallTouch {
   int64_t feature = -1;  // wall-defined id of the touched element (triangle, plane)
 };
 
-// How a wall's surface has changed since it was built, as running totals (see Wall::surface_change).
+// How a wall's surface has changed since a mark (see Wall::mark_surface).
 struct SurfaceChange {
-  double travel_m = 0.0;  // bound on how far any surface point has moved (sum of per-update maxima)
+  double travel_m = 0.0;  // bound on how far any surface point has moved (infinite: unknown)
   int64_t jumps = 0;      // changes that no distance bounds (triangles added outside the solid)
 };
 
@@ -75,10 +75,14 @@ class Wall {
   // Radius of a body-frame ball about `centre` that holds the whole surface (infinite when
   // unbounded): bounds how far surface points travel when the pose rotates.
   virtual double extent_about(const Vec3& centre) const { return std::numeric_limits<double>::infinity(); }
-  // Geometry changes since construction. Changes that only take material away (the solid after is
-  // inside the solid before, as when a tetrahedral wall removes elements) move no surface point
-  // closer to a particle outside and need not be counted.
-  virtual SurfaceChange surface_change() const { return {}; }
+  // Geometry changes: mark_surface() starts counting them and returns a token, surface_change(token)
+  // reports those since. A token that a later mark superseded reports an unknown (infinite) travel,
+  // so two callers sharing a wall rebuild more often and never miss a move. Changes that only take
+  // material away (the solid after is inside the solid before, as when a tetrahedral wall removes
+  // elements) move no surface point closer to a particle outside and need not be counted. A wall
+  // whose surface never changes keeps these defaults.
+  virtual uint64_t mark_surface() { return 0; }
+  virtual SurfaceChange surface_change(uint64_t since) const { return {}; }
   // True when may_reach is meaningful (the default answers "maybe" to everything).
   virtual bool has_reach_test() const { return false; }
 

@@ -7,10 +7,10 @@ namespace tw {
 
 double WallCandidates::travel(const Wall& w, const Reference& ref) {
   const Pose& now = w.pose();
-  const SurfaceChange change = w.surface_change();
-  if (change.jumps != ref.change.jumps) return std::numeric_limits<double>::infinity();
+  const SurfaceChange change = w.surface_change(ref.mark);
+  if (change.jumps != 0) return std::numeric_limits<double>::infinity();
   // x_world = c + R (x_body - c) + t, so a body point moves by (R1 - R0)(x_body - c) + (t1 - t0).
-  double d = (now.translation - ref.pose.translation).norm() + (change.travel_m - ref.change.travel_m);
+  double d = (now.translation - ref.pose.translation).norm() + change.travel_m;
   const Mat3 dR = now.rotation - ref.pose.rotation;
   if (!dR.isZero(0.0)) d += dR.norm() * ref.extent;  // the Frobenius norm bounds the spectral norm
   return d;
@@ -55,9 +55,9 @@ void WallCandidates::build(const Particles& p, const Walls& walls, double skin) 
   uint64_t always = 0;
   for (size_t w = 0; w < nw; ++w) {
     Reference& r = ref_[w];
-    const Wall& wall = *walls[w];
+    Wall& wall = *walls[w];
     r.pose = wall.pose();
-    r.change = wall.surface_change();
+    r.mark = wall.mark_surface();
     const bool rotating = wall.motion().angular_speed_rad_s != 0.0;
     r.extent = wall.extent_about(wall.pose().centre);  // travel() rotates about the pose centre
     // A rotating unbounded wall would need a rebuild every step: it is queried every step instead.

@@ -2,7 +2,7 @@
 // Which walls may touch which particle: the wall side of the Verlet list. A wall joins particle i's
 // list when its surface may lie within r_i + skin of the centre. The lists are rebuilt when the
 // largest particle move plus the largest wall-surface move since the build (prescribed motion from
-// the poses, wear from Wall::surface_change) exceeds the skin, so a wall off the list cannot reach
+// the poses, wear from Wall::surface_change since the build's mark) exceeds the skin, so a wall off the list cannot reach
 // its sphere, and the forces are bit for bit those of querying every wall every step.
 //
 // The lists keep their own reference positions, so they never force a rebuild of the particle
@@ -34,6 +34,7 @@ class WallCandidates {
     return valid_ && ref_position_.size() == n ? ref_position_.data() : nullptr;
   }
   bool stale_after(size_t n, const Walls& walls, double skin, double largest_move2) const;
+  // Marks each tracked wall's surface (Wall::mark_surface): the walls' later changes count from here.
   void build(const Particles& p, const Walls& walls, double skin);
   // After any change of the particle set or the walls.
   void invalidate() { valid_ = false; }
@@ -46,7 +47,7 @@ class WallCandidates {
   struct Reference {
     bool tracked = false;
     Pose pose;             // at the build
-    SurfaceChange change;  // at the build
+    uint64_t mark = 0;     // Wall::mark_surface's token at the build
     double extent = 0.0;   // body-frame radius about the rotation centre (may be infinite)
   };
   // How far any surface point of the wall may have moved since the build (m).

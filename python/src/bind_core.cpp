@@ -283,6 +283,7 @@ void bind_core(nb::module_& m) {
       .def_prop_ro("total_debris", &Simulation::total_debris)
       .def_prop_ro("deleted_particles", &Simulation::deleted_particles)
       .def_prop_ro("neighbor_builds", &Simulation::neighbors_builds)
+      .def_prop_ro("wall_candidate_builds", &Simulation::wall_candidate_builds)
       .def("collision_time_for", &Simulation::collision_time_for, "radius"_a, "density"_a)
       .def("wall_force", [](const Simulation& s, int w) { return arr(s.wall_force(w)); }, "wall"_a)
       .def("wall_torque", [](const Simulation& s, int w) { return arr(s.wall_torque(w)); }, "wall"_a,

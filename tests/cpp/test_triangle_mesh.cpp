@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <set>
 
@@ -191,6 +192,7 @@ TEST(TriangleGrid, QueriesReturnEveryTriangleWithinReach) {
       const double r = std::pow(10.0, lr(rng));
       std::set<int> visited;
       grid.query(x, r, [&](int t) { EXPECT_TRUE(visited.insert(t).second) << "visited twice"; });
+      ASSERT_EQ(grid.any_within(x, r), !visited.empty()) << "r = " << r;  // the early-exit answer
       for (int t = 0; t < mesh.triangle_slots(); ++t) {
         const Vec3i& tri = mesh.triangle(t);
         if (brute_distance(x, mesh.vertex(tri[0]), mesh.vertex(tri[1]), mesh.vertex(tri[2])) < r) {
@@ -233,6 +235,7 @@ TEST(TriangleGrid, LocalUpdatesKeepQueriesComplete) {
     const double r = std::pow(10.0, lr(rng));
     std::set<int> visited;
     mesh.grid().query(x, r, [&](int t) { visited.insert(t); });
+    ASSERT_EQ(mesh.grid().any_within(x, r), !visited.empty()) << "r = " << r;
     for (int t = 0; t < mesh.triangle_slots(); ++t) {
       if (!mesh.alive(t)) {
         EXPECT_FALSE(visited.count(t));
@@ -1012,4 +1015,40 @@ TEST(LocalUpdates, InPlaceMovesMatchAFreshMesh) {
   EXPECT_EQ(audit(mesh), "");
   EXPECT_EQ(mesh.grid().flat_cell_count(), flat0);
   EXPECT_GT(expect_contacts_as_fresh(mesh, moved, 54), 1000);
+}
+
+// A change window bounds every surface point's travel by the longest vertex path since it started
+// (not by the sum of each move's largest step, which grows with every call whatever it moves), ends
+// when another starts, and does not survive a load (the vertices jump).
+TEST(LocalUpdates, ChangeWindowBoundsTravelByTheLongestVertexPath) {
+  Arrays m = flat_square(10, 1.0, 0, 0, 0, true, 0.3, 3);
+  TriangleMesh mesh(m.v, m.t);
+  const int a = 0, b = mesh.vertex_count() - 1;
+  EXPECT_EQ(mesh.travel_since(0), std::numeric_limits<double>::infinity());
+  const uint64_t w = mesh.start_window();
+  EXPECT_EQ(mesh.travel_since(w), 0.0);
+  const double sum0 = mesh.vertex_travel_m();
+  for (int k = 0; k < 10; ++k) {  // a and b in turn, 1 mm each time, down and up
+    const int v = k % 2 ? a : b;
+    mesh.move_vertex(v, mesh.vertex(v) + Vec3(0, 0, k % 4 < 2 ? -1e-3 : 1e-3));
+  }
+  EXPECT_NEAR(mesh.travel_since(w), 5e-3, 1e-15);             // each vertex went 5 mm along its path
+  EXPECT_NEAR(mesh.vertex_travel_m() - sum0, 10e-3, 1e-15);   // the running sum counts every call
+  mesh.move_vertices({a, b}, {mesh.vertex(a) + Vec3(3e-3, 0, 0), mesh.vertex(b) + Vec3(0, 4e-3, 0)});
+  EXPECT_NEAR(mesh.travel_since(w), 9e-3, 1e-15);
+  EXPECT_EQ(mesh.added_since(w), 0);
+  const int c = mesh.add_vertex(Vec3(2, 2, 0));
+  mesh.add_triangle(Vec3i(c, a, b));
+  EXPECT_EQ(mesh.added_since(w), 1);
+  const uint64_t w2 = mesh.start_window();
+  EXPECT_NE(w2, w);
+  EXPECT_EQ(mesh.travel_since(w), std::numeric_limits<double>::infinity());  // superseded
+  EXPECT_EQ(mesh.added_since(w), -1);
+  mesh.move_vertex(a, mesh.vertex(a) + Vec3(0, 0, 2e-3));
+  EXPECT_NEAR(mesh.travel_since(w2), 2e-3, 1e-15);   // counts from its own start
+  StateWriter out;
+  mesh.save_state(out);
+  StateReader in(out.data().data(), out.data().size());
+  mesh.load_state(in);
+  EXPECT_EQ(mesh.travel_since(w2), std::numeric_limits<double>::infinity());
 }

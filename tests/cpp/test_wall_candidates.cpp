@@ -197,3 +197,43 @@ TEST(WallCandidates, MovingWallsReachSpheresAtRest) {
     EXPECT_GT(builds_on, 2);
   }
 }
+
+// A wall's vertices pushed into spheres at rest, a little at a time and a different vertex at each
+// step: the lists bound the surface's travel by the longest path of one vertex since their build
+// (TriangleMesh::start_window), so each pushed vertex must bring its own rebuild before it reaches
+// its sphere. No gravity: the spheres hover 3 mm above a flat mesh floor until a bump reaches them.
+TEST(WallCandidates, VerticesPushedOneAtATimeReachSpheresAtRest) {
+  auto run = [](bool candidates, double& load, int64_t& builds) {
+    SimulationParams p = params(candidates);
+    p.gravity = Vec3::Zero();
+    Simulation sim(p);
+    const Tri f = floor_grid(8, 8, 0.16, 0.16, 0.0, 0.0, 0.0);
+    auto floor = std::make_shared<MeshWall>(f.x, f.t);
+    sim.add_wall(floor);
+    std::vector<int> under;  // the interior vertex under each sphere
+    for (int j = 1; j < 8; j += 2)
+      for (int i = 1; i < 8; i += 2) {
+        under.push_back(j * 9 + i);
+        sim.add_particle(Vec3(0.02 * i, 0.02 * j, 0.008), 0.005, 2500.0);
+      }
+    load = 0.0;
+    for (int step = 0; step < 4000; ++step) {
+      const int v = under[step % under.size()];
+      floor->mesh().move_vertex(v, floor->mesh().vertex(v) + Vec3(0, 0, 2e-5));  // 5 mm in 4000 steps each
+      sim.step();
+      load += sim.wall_force(0).norm();
+    }
+    builds = sim.wall_candidate_builds();
+    return std::vector<Vec3>(sim.particles().position);
+  };
+  double load_on = 0, load_off = 0;
+  int64_t builds_on = 0, builds_off = 0;
+  const auto a = run(true, load_on, builds_on);
+  const auto b = run(false, load_off, builds_off);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) ASSERT_EQ(a[i], b[i]) << "particle " << i;
+  EXPECT_EQ(load_on, load_off);
+  EXPECT_GT(load_on, 0.0);   // the bumps did reach the spheres
+  EXPECT_GT(builds_on, 1);   // by a rebuild the vertices' travel asked for
+  EXPECT_EQ(builds_off, 0);
+}

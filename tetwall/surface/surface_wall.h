@@ -86,7 +86,8 @@ class SurfaceWall final : public Wall {
   bool may_reach(const Vec3& x, double reach) const override { return mesh_.may_reach(pose_.to_body(x), reach); }
   double extent_about(const Vec3& centre) const override { return mesh_.extent_about(centre); }
   // Fixed connectivity: vertex moves are the only change.
-  SurfaceChange surface_change() const override { return {mesh_.vertex_travel_m(), 0}; }
+  uint64_t mark_surface() override { return mesh_.start_window(); }
+  SurfaceChange surface_change(uint64_t since) const override { return {mesh_.travel_since(since), 0}; }
   bool wearable() const override { return true; }
   void deposit(const WallContactRecord& c, double debris_m3) override;
   void end_step(double t, int64_t step) override;
