@@ -497,6 +497,20 @@ class TriangleGrid {
   template <class Prefetch, class Visit>
   void scan0(const Range& R, const Vec3& x, double r, double slack, Found& found, Prefetch& prefetch,
              Visit& visit) const;
+  // The level-0 range of the ball (x, r) grown by the queries' slack (returned), clipped to the
+  // mesh's box; false when the index is empty or the ball misses it.
+  bool ball_range0(const Vec3& x, double r, double& slack, Range& R) const {
+    if (live_nodes_ == 0) return false;
+    slack = pad_ + 1e-9 * r;
+    Vec3 lo, hi;
+    if (!ball_box_clip(x, r, root_lo_, root_hi_, slack, lo, hi)) return false;
+    R = range0(lo, hi);
+    return true;
+  }
+  // Calls cell(node, cc) for each level-0 cell of R that exists (node: lookup0's), in loop order;
+  // true as soon as one returns true.
+  template <class Cell>
+  bool each_cell0(const Range& R, const int* node, Cell&& cell) const;
   // Calls hit(t) for each entry of level-0 node n (cell cc) whose box lies within sqrt(reach2) of
   // x, in the cell's order; true as soon as a hit returns true.
   template <class Hit>
@@ -578,11 +592,9 @@ class TriangleGrid::Found {
 
 template <class Prefetch, class Visit>
 void TriangleGrid::query(const Vec3& x, double r, Prefetch&& prefetch, Visit&& visit) const {
-  if (live_nodes_ == 0) return;
-  const double slack = pad_ + 1e-9 * r;
-  Vec3 lo, hi;
-  if (!ball_box_clip(x, r, root_lo_, root_hi_, slack, lo, hi)) return;
-  const Range R = range0(lo, hi);
+  double slack;
+  Range R;
+  if (!ball_range0(x, r, slack, R)) return;
   Found found;
   if (R.count() <= kDirect) {
     scan0(R, x, r, slack, found, prefetch, visit);
@@ -656,11 +668,9 @@ TriangleGrid::FlatQuery TriangleGrid::query_flat(const Vec3& x, double r, int* i
                                                  double& coord, Prefetch&& prefetch) const {
   nids = 0;
   axis = -1;
-  if (live_nodes_ == 0) return FlatQuery::Nothing;
-  const double slack = pad_ + 1e-9 * r;
-  Vec3 lo, hi;
-  if (!ball_box_clip(x, r, root_lo_, root_hi_, slack, lo, hi)) return FlatQuery::Nothing;
-  const Range R = range0(lo, hi);
+  double slack;
+  Range R;
+  if (!ball_range0(x, r, slack, R)) return FlatQuery::Nothing;
   if (R.count() > kDirect) return FlatQuery::General;
   int node[kDirect];
   lookup0(R, node);
@@ -719,24 +729,30 @@ void TriangleGrid::scan0(const Range& R, const Vec3& x, double r, double slack, 
                          Visit& visit) const {
   // Passes over the cells so that the memory accesses of one pass overlap instead of chaining:
   // the cells (and their hash slots), then the triangles found in them.
-  const int ncell = static_cast<int>(R.count());
-  (void)ncell;
   int node[kDirect];
   lookup0(R, node);
   const double reach2 = (r + slack) * (r + slack);
   const int first = found.size();
+  each_cell0(R, node, [&](const Node& n, const int64_t cc[3]) {
+    return cell_entries_within(n, cc, x, reach2, [&](int t) {
+      if (found.add(t)) prefetch(t);
+      return false;
+    });
+  });
+  for (int f = first; f < found.size(); ++f) visit(found[f]);
+}
+
+template <class Cell>
+bool TriangleGrid::each_cell0(const Range& R, const int* node, Cell&& cell) const {
   int c = 0;
   for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
     for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
       for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k, ++c) {
         if (node[c] < 0) continue;
         const int64_t cc[3] = {i, j, k};
-        cell_entries_within(nodes_[node[c]], cc, x, reach2, [&](int t) {
-          if (found.add(t)) prefetch(t);
-          return false;
-        });
+        if (cell(nodes_[node[c]], cc)) return true;
       }
-  for (int f = first; f < found.size(); ++f) visit(found[f]);
+  return false;
 }
 
 template <class Hit>
@@ -775,11 +791,9 @@ bool TriangleGrid::cell_entries_within(const Node& n, const int64_t cc[3], const
 }
 
 inline bool TriangleGrid::any_within(const Vec3& x, double r) const {
-  if (live_nodes_ == 0) return false;
-  const double slack = pad_ + 1e-9 * r;
-  Vec3 lo, hi;
-  if (!ball_box_clip(x, r, root_lo_, root_hi_, slack, lo, hi)) return false;
-  const Range R = range0(lo, hi);
+  double slack;
+  Range R;
+  if (!ball_range0(x, r, slack, R)) return false;
   if (R.count() > kDirect) {  // a ball of many cells: the full query (rare for a sphere's reach)
     bool any = false;
     query(x, r, [&](int) { any = true; });
@@ -788,15 +802,9 @@ inline bool TriangleGrid::any_within(const Vec3& x, double r) const {
   int node[kDirect];
   lookup0(R, node);
   const double reach2 = (r + slack) * (r + slack);
-  int c = 0;
-  for (int64_t i = R.lo[0]; i <= R.hi[0]; ++i)
-    for (int64_t j = R.lo[1]; j <= R.hi[1]; ++j)
-      for (int64_t k = R.lo[2]; k <= R.hi[2]; ++k, ++c) {
-        if (node[c] < 0) continue;
-        const int64_t cc[3] = {i, j, k};
-        if (cell_entries_within(nodes_[node[c]], cc, x, reach2, [](int) { return true; })) return true;
-      }
-  return false;
+  return each_cell0(R, node, [&](const Node& n, const int64_t cc[3]) {
+    return cell_entries_within(n, cc, x, reach2, [](int) { return true; });
+  });
 }
 
 template <class Prefetch, class Visit>
