@@ -53,3 +53,17 @@ def test_bench_wear_floor_is_the_kuhn_plate_it_says(capsys):
     figures = json.loads(capsys.readouterr().out)
     assert [f["element_size_m"] for f in figures["floors"]] == [0.01, 0.005]
     assert all(f["elements"] > 0 and f["ms_per_step_wear_off"] > 0 for f in figures["floors"])
+
+
+@pytest.mark.parametrize("statistic", ["fastest", "mean"])
+def test_bench_wear_reports_the_statistic_of_its_blocks(capsys, statistic):
+    # The accelerated figure is the fastest block or the mean of the blocks the JSON lists.
+    assert main(["bench", "wear", "--particles", "300", "--steps", "5", "--repeats", "3", "--settle-time", "0.002",
+                 "--element-size", "0.01", "0.01", "--statistic", statistic, "--json"]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    assert figures["statistic"] == statistic and figures["blocks"] == 3
+    for f in figures["floors"]:
+        blocks = f["ms_per_step_accelerated_blocks"]
+        assert len(blocks) == 3 and len(f["elements_removed_accelerated_blocks"]) == 3
+        want = min(blocks) if statistic == "fastest" else sum(blocks) / 3
+        assert f["ms_per_step_accelerated"] == pytest.approx(want, rel=1e-12)

@@ -6,7 +6,12 @@ each cube in six Kuhn tets) that vibrates like the thesis screen (screen_jerk al
 size is built and settled once; its copies (the same state loaded into fresh simulations) then run
 with wear off, with the thesis's wear (K = 1e-6, a = 1: debris booked, nothing removed in the
 timed steps) and with an accelerated wear that removes elements every update. All are timed in
-interleaved blocks so load from other processes falls on all alike; the fastest block counts.
+interleaved blocks so load from other processes falls on all alike; the fastest block counts, or
+with `--statistic mean` the mean over the blocks. Fast wear eats a floor within a few hundred steps
+(at a = 1e6 the 5 mm floor loses a third of its elements in the first block), and removal and
+collapse reach each stage at different times, so there the fastest block picks one stage of each;
+the mean over a window the modes both wear through compares the same work, and the JSON lists the
+accelerated runs' blocks (docs/collapse_mode.md, "What `bench wear`'s accelerated floor measures").
 
 Targets (issue 4): the thesis's wear adds at most 10% to the step time; the cost of an update
 grows with the elements removed, not with the mesh size -- shown by the wall's own update time
@@ -42,6 +47,9 @@ def add_parser(sub) -> None:
                    help="wall mode; both: removal and collapse floors timed in the same interleaved blocks")
     p.add_argument("--move-fraction", type=float, default=1e-3,
                    help="collapse walls' collapse_move_fraction (default 1e-3, the walls' own; 0: a move at every update)")
+    p.add_argument("--statistic", choices=("fastest", "mean"), default="fastest",
+                   help="what the blocks give: the fastest (default; steady work on a noisy machine) or their mean "
+                        "(a floor that fast wear changes block by block)")
     p.set_defaults(func=run)
 
 
@@ -87,26 +95,34 @@ def run(args) -> int:
                 configs.append((h, mode, accel, copy, copy.walls[0]))
             del sim
 
-    best = [float("inf")] * len(configs)
-    removed = [0] * len(configs)
+    block_s = [[] for _ in configs]        # per configuration, each block's time
+    block_removed = [[] for _ in configs]  # and the elements it removed
+    block_moves = [[] for _ in configs]    # collapse mode: its moves and rejected moves
+    block_rejected = [[] for _ in configs]
     update_s = [0.0] * len(configs)
-    removed_total = [0] * len(configs)
     for _ in range(args.repeats):
         for i, (h, mode, accel, sim, wall) in enumerate(configs):
-            before = wall.stats().removed_elements
+            s0 = wall.stats()
             u0 = wall.timing()["update_time_s"]
             t0 = time.perf_counter()
             sim.run_steps(args.steps)
-            dt = time.perf_counter() - t0
-            n_removed = wall.stats().removed_elements - before
+            block_s[i].append(time.perf_counter() - t0)
+            s1 = wall.stats()
+            block_removed[i].append(s1.removed_elements - s0.removed_elements)
+            block_moves[i].append(s1.collapse_moves - s0.collapse_moves)
+            block_rejected[i].append(s1.collapse_rejected_moves - s0.collapse_rejected_moves)
             update_s[i] += wall.timing()["update_time_s"] - u0   # the wall's own clock, all blocks
-            removed_total[i] += n_removed
-            if dt < best[i]:
-                best[i] = dt
-                removed[i] = n_removed
+    removed_total = [sum(r) for r in block_removed]
+    if args.statistic == "fastest":
+        at = [int(np.argmin(b)) for b in block_s]
+        block_time = [b[k] for b, k in zip(block_s, at)]
+        removed = [r[k] for r, k in zip(block_removed, at)]
+    else:
+        block_time = [float(np.mean(b)) for b in block_s]
+        removed = [float(np.mean(r)) for r in block_removed]
 
     figures = {"particles": len(configs[0][3].particles), "threads": args.threads, "mode": args.mode,
-               "collapse_move_fraction": args.move_fraction,
+               "collapse_move_fraction": args.move_fraction, "statistic": args.statistic, "blocks": args.repeats,
                "steps_per_block": args.steps, "wear_acceleration": args.acceleration, "floors": []}
     rows = [("particles", figures["particles"], "")]
     for k, h in enumerate(args.element_size):
@@ -114,7 +130,7 @@ def run(args) -> int:
         for m, mode in enumerate(modes):
             off, thesis, fast = ((k * len(modes) + m) * 3 + j for j in range(3))
             wall = configs[off][4]
-            ms = [1e3 * best[i] / args.steps for i in (off, thesis, fast)]
+            ms = [1e3 * block_time[i] / args.steps for i in (off, thesis, fast)]
             contacts = configs[off][3].stats().wall_contacts
             overhead = ms[1] / ms[0] - 1.0
             # The wall times its own updates (cascade, fragments, holes, surface): per removed element.
@@ -127,7 +143,12 @@ def run(args) -> int:
                      "elements_removed_per_step_accelerated": removed[fast] / args.steps,
                      "update_ms_per_step_accelerated": update_ms,
                      "update_us_per_removed_element": per_element_us,
-                     "meets_overhead_target": bool(overhead <= TARGET_OVERHEAD)}
+                     "meets_overhead_target": bool(overhead <= TARGET_OVERHEAD),
+                     "ms_per_step_accelerated_blocks": [1e3 * t / args.steps for t in block_s[fast]],
+                     "elements_removed_accelerated_blocks": block_removed[fast]}
+            if mode == "collapse":
+                floor["collapse_moves_accelerated_blocks"] = block_moves[fast]
+                floor["collapse_rejected_moves_accelerated_blocks"] = block_rejected[fast]
             figures["floors"].append(floor)
             by_mode[mode] = floor
             tag = f"h = {1e3 * h:g} mm ({floor['elements']} tets{', ' + mode if len(modes) > 1 else ''})"
@@ -153,6 +174,8 @@ def run(args) -> int:
     figures["peak_rss_mb"] = peak_rss_mb()
     rows.append(("peak memory", figures["peak_rss_mb"], "MB"))
     fraction = f", collapse_move_fraction {args.move_fraction:g}" if args.mode != "remove" else ""
+    counted = "fastest" if args.statistic == "fastest" else "mean"
     report(f"bench wear: tet-wall floor under a settled bed, {args.mode} mode{'s' if len(modes) > 1 else ''}"
-           f"{fraction}, {args.threads} thread(s)", rows, figures, args.json)
+           f"{fraction}, {args.threads} thread(s), {counted} of {args.repeats} blocks of {args.steps} steps",
+           rows, figures, args.json)
     return 0
