@@ -114,6 +114,11 @@ class TriangleMesh {
   // rounds: a bound that must hold exactly allows half an ulp per call), and the number of
   // add_triangle calls.
   double vertex_travel_m() const { return vertex_travel_m_; }
+  int64_t vertex_moves() const { return vertex_moves_; }
+  int64_t triangles_added() const { return triangles_added_; }
+  // Triangle updates of move_vertices that left the index alone (moves within the triangle's slack,
+  // see TriangleGrid::move), for tests and benchmarks.
+  int64_t moves_skipped() const { return moves_skipped_; }
   // Change windows, for a wall's candidate lists (core/wall_candidates.h). start_window() starts one
   // and returns its token, unique in the process. travel_since(token) bounds how far any point of a
   // live triangle has moved since: the longest path of one vertex (a point of a triangle moves by a
@@ -124,11 +129,6 @@ class TriangleMesh {
   uint64_t start_window();
   double travel_since(uint64_t token) const;
   int64_t added_since(uint64_t token) const;
-  int64_t vertex_moves() const { return vertex_moves_; }
-  int64_t triangles_added() const { return triangles_added_; }
-  // Triangle updates of move_vertices that left the index alone (moves within the triangle's slack,
-  // see TriangleGrid::move), for tests and benchmarks.
-  int64_t moves_skipped() const { return moves_skipped_; }
 
   int vertex_count() const { return static_cast<int>(vertices_.size()); }
   int triangle_slots() const { return static_cast<int>(triangles_.size()); }
@@ -227,6 +227,8 @@ class TriangleMesh {
   size_t patch_count_ = 0;                    // triangles with a patch, while patches_ready_
   double vertex_travel_m_ = 0.0;
   int64_t vertex_moves_ = 0;
+  int64_t triangles_added_ = 0;
+  int64_t moves_skipped_ = 0;
   // The change window (start_window): its token (0: none), its longest vertex path, the triangles
   // added before it, and per vertex the path in it (valid where window_stamp_ is the token).
   uint64_t window_ = 0;
@@ -234,8 +236,6 @@ class TriangleMesh {
   int64_t window_added_from_ = 0;
   std::vector<double> window_path_;
   std::vector<uint64_t> window_stamp_;
-  int64_t triangles_added_ = 0;
-  int64_t moves_skipped_ = 0;
 };
 
 }  // namespace tw
