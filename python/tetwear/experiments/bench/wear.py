@@ -174,8 +174,7 @@ def run(args) -> int:
     figures["peak_rss_mb"] = peak_rss_mb()
     rows.append(("peak memory", figures["peak_rss_mb"], "MB"))
     fraction = f", collapse_move_fraction {args.move_fraction:g}" if args.mode != "remove" else ""
-    counted = "fastest" if args.statistic == "fastest" else "mean"
     report(f"bench wear: tet-wall floor under a settled bed, {args.mode} mode{'s' if len(modes) > 1 else ''}"
-           f"{fraction}, {args.threads} thread(s), {counted} of {args.repeats} blocks of {args.steps} steps",
+           f"{fraction}, {args.threads} thread(s), {args.statistic} of {args.repeats} blocks of {args.steps} steps",
            rows, figures, args.json)
     return 0
