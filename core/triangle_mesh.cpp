@@ -358,24 +358,32 @@ int64_t TriangleMesh::added_since(uint64_t token) const {
   return token != 0 && token == window_ ? triangles_added_ - window_added_from_ : -1;
 }
 
-// Called before the vertices take their new positions. A vertex's path is the sum of its moves'
-// lengths: each addition rounds by a relative 1e-16, far inside the 1% margin the candidate lists
-// keep on the skin.
-void TriangleMesh::note_window_paths(const std::vector<int>& ids, const std::vector<Vec3>& positions) {
-  if (window_path_.size() < vertices_.size()) {
+// Called before the vertices take their new positions: the running sum of each call's largest
+// move, and the vertices' paths in the open change window. The largest move comes from the largest
+// squared move (sqrt is monotone and correctly rounded: one root gives the value of a root per
+// vertex). A vertex's path is the sum of its moves' lengths: each addition rounds by a relative
+// 1e-16, far inside the 1% margin the candidate lists keep on the skin.
+void TriangleMesh::note_travel(const std::vector<int>& ids, const std::vector<Vec3>& positions) {
+  const bool window = window_ != 0;
+  if (window && window_path_.size() < vertices_.size()) {
     window_path_.resize(vertices_.size(), 0.0);
     window_stamp_.resize(vertices_.size(), 0);
   }
-  double longest = window_travel_m_;
+  double largest_move2 = 0.0, longest = window_travel_m_;
   for (size_t i = 0; i < ids.size(); ++i) {
     const int v = ids[i];
+    const double move2 = (positions[i] - vertices_[v]).squaredNorm();
+    largest_move2 = std::max(largest_move2, move2);
+    if (!window) continue;
     if (window_stamp_[v] != window_) {
       window_stamp_[v] = window_;
       window_path_[v] = 0.0;
     }
-    window_path_[v] += (positions[i] - vertices_[v]).norm();
+    window_path_[v] += std::sqrt(move2);
     longest = std::max(longest, window_path_[v]);
   }
+  vertex_travel_m_ += std::sqrt(largest_move2);
+  ++vertex_moves_;
   window_travel_m_ = longest;
 }
 
@@ -391,14 +399,7 @@ void TriangleMesh::move_vertices(const std::vector<int>& ids, const std::vector<
       throw std::invalid_argument("triangle mesh: move_vertices: non-finite position for vertex " +
                                   std::to_string(ids[i]));
   }
-  // The largest move from the largest squared move: sqrt is monotone and correctly rounded, so
-  // one root gives the same value as a root per vertex.
-  double largest_move2 = 0.0;
-  for (size_t i = 0; i < ids.size(); ++i)
-    largest_move2 = std::max(largest_move2, (positions[i] - vertices_[ids[i]]).squaredNorm());
-  vertex_travel_m_ += std::sqrt(largest_move2);
-  ++vertex_moves_;
-  if (window_ != 0) note_window_paths(ids, positions);
+  note_travel(ids, positions);
   // The triangles around the moved vertices, each once: the caller's list, or found here with a
   // mark per slot rather than a sort (the order in which they are re-indexed changes nothing that
   // queries return). The buffers are kept between calls: wear moves a few vertices every step.

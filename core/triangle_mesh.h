@@ -200,7 +200,8 @@ class TriangleMesh {
   TriangleGrid::Geometry geometry() const;  // the records' corners, for the index's bookkeeping
   void check_triangle(const Vec3i& tri, const char* what) const;
   void update_geometry(int t);     // the record of t from its vertices
-  void note_window_paths(const std::vector<int>& ids, const std::vector<Vec3>& positions);  // start_window
+  // move_vertices' travel counters (vertex_travel_m, the change window) for the moves to come.
+  void note_travel(const std::vector<int>& ids, const std::vector<Vec3>& positions);
   void set_geometry(Record& rec, const TriangleCorners& corners);  // the same, from its new corners
   void registered(int t);          // the index has just registered t: its slack, no travel
   void index_all(double cell_size_m);
