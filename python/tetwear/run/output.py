@@ -267,9 +267,6 @@ class StatsTable:
         self._write([*self.lines, line])
         self.lines.append(line)
 
-    def write(self):
-        self._write(self.lines)
-
     def _write(self, lines: list[str]):
         header = ",".join(self.columns or [])
         atomic_write_text(self.path, "\n".join([header, *lines]) + "\n", durable=False)
@@ -283,7 +280,7 @@ class StatsTable:
         if len(text) - 1 < n_rows:
             raise ValueError(f"{self.path} has {len(text) - 1} rows, the checkpoint expects {n_rows}")
         self.lines = text[1:1 + n_rows]
-        self.write()
+        self._write(self.lines)
 
 
 # --- the writer a run uses -----------------------------------------------------------------------
