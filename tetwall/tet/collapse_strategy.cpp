@@ -90,6 +90,9 @@ constexpr double kMaxTravelPerUpdate = 0.25;
 // (docs/collapse_mode.md, "Cost and accuracy on the current code"). The surface lags the debris by
 // at most this fraction of an element per face.
 constexpr double kResolvableFraction = 1e-9;
+// check_move tests a changed tet's orientation exactly only below this fraction of its original
+// volume (orientations_hold).
+constexpr double kExactOrientationBelow = 1e-3;
 
 double cubic(const double c[4], double s) { return c[0] + s * (c[1] + s * (c[2] + s * c[3])); }
 
@@ -273,11 +276,8 @@ int CollapseStrategy::check_move_all_pairs(const std::vector<int>& moved, const 
   // check_move's covered triangles, by index in the same sorted list of moved triangles: pairs
   // that cannot meet are not looked at (the same pairs are found, in the same order).
   const std::vector<uint8_t>& safe = scratch_safe_;
+  if (!orientations_hold(affected, s)) return 1;
   auto pos = [&](int v) { return moved_position(v, s); };
-  for (int t : affected) {
-    const Tet& e = w_.tets_[t];
-    if (exact_tet_orientation(pos(e[0]), pos(e[1]), pos(e[2]), pos(e[3])) <= 0) return 1;
-  }
   const TriangleMesh& mesh = w_.mesh_;
   std::vector<int>& tris = triangles_at_moved(moved);
   const int n_moved = static_cast<int>(tris.size());
@@ -448,6 +448,25 @@ Vec3 CollapseStrategy::moved_position(int v, double s) const {
   return node_mark_[v] >= 0 ? Vec3(w_.nodes_[v] + s * disp_[v]) : w_.nodes_[v];
 }
 
+// The exact predicate runs only on the tets the volume cubic (coef_, taken for this very field)
+// leaves below kExactOrientationBelow of their original volume. Above that the cubic's sign is the
+// orientation's: the cubic is exact in s, and what it cannot see, the rounding of the moved
+// positions to their coordinates' ulps and of its own coefficients, is below 1e-8 of an element's
+// volume while the element lies within 1e6 element sizes of the origin. The clamp keeps every tet
+// at or above collapse_min_volume_fraction of its volume; the exact test guards the rounding of
+// the tets it takes there. On the thin plate (2 mm, a = 1) none of 16 million tests was of a tet below it.
+bool CollapseStrategy::orientations_hold(const std::vector<int>& affected, double s) const {
+  for (size_t i = 0; i < affected.size(); ++i) {
+    const int t = affected[i];
+    if (cubic(coef_[i].data(), s) > kExactOrientationBelow * w_.vol0_[t]) continue;
+    const Tet& e = w_.tets_[t];
+    if (exact_tet_orientation(moved_position(e[0], s), moved_position(e[1], s), moved_position(e[2], s),
+                              moved_position(e[3], s)) <= 0)
+      return false;
+  }
+  return true;
+}
+
 std::vector<int>& CollapseStrategy::triangles_at_moved(const std::vector<int>& moved) {
   const TriangleMesh& mesh = w_.mesh_;
   std::vector<int>& tris = scratch_tris_;
@@ -476,11 +495,8 @@ bool CollapseStrategy::any_edge_wraps(const std::vector<int>& moved, double s) {
 // filter stays exact where the surface already passes through itself.
 int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vector<int>& affected, double s,
                                  std::vector<int>& involved) {
+  if (!orientations_hold(affected, s)) return 1;
   auto pos = [&](int v) { return moved_position(v, s); };
-  for (int t : affected) {
-    const Tet& e = w_.tets_[t];
-    if (exact_tet_orientation(pos(e[0]), pos(e[1]), pos(e[2]), pos(e[3])) <= 0) return 1;
-  }
   forget_clearances_near_added();
   double step = 0.0;
   for (int v : moved) step = std::max(step, (s * disp_[v]).norm());
@@ -528,10 +544,11 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
   safe.assign(n_moved, 0);
   for (int i = 0; i < n_moved; ++i) {
     const int id = tris[i];
+    safe[i] = clearance_holds(id, travel_after);  // it meets no triangle (collapse_strategy.h)
+    if (safe[i]) continue;                         // nor is it tested: no corners, no box
     const Vec3i& f = mesh.triangle(id);
     loc[i] = Vec3i(local(f[0]), local(f[1]), local(f[2]));
     boxes[i] = box_of(loc[i]);
-    safe[i] = clearance_holds(id, travel_after);  // it meets no triangle (collapse_strategy.h)
   }
   // The boundary edges must still turn through less than a full circle (edge_turns.h): positive
   // tets can wrap over their neighbours, which no surface test sees. The turn of an edge changes
@@ -723,7 +740,8 @@ void CollapseStrategy::update(double time) {
           affected.push_back(*p);
         }
     sort_unique(affected, id_mark(w_.tet_count()));
-    std::vector<std::array<double, 4>> coef(affected.size());
+    std::vector<std::array<double, 4>>& coef = coef_;
+    coef.resize(affected.size());
     double total[4];  // Q + dL(s)
     auto d = [&](int v) -> Vec3 { return node_mark_[v] >= 0 ? disp_[v] : Vec3::Zero(); };
     auto cubics = [&]() {

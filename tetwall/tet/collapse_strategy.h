@@ -3,6 +3,7 @@
 // debris reaches collapse_move_fraction of its element's original volume; the next update then
 // turns all pending debris into inward motion of the faces' nodes, so that the volume the solid
 // loses equals the debris; tets that degenerate are removed (collapse_strategy.cpp says how).
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -59,6 +60,8 @@ class CollapseStrategy final : public WearStrategy {
   // one does; this one, run only then, lists the pairs in the order that decides `involved`).
   int check_move_all_pairs(const std::vector<int>& moved, const std::vector<int>& affected, double s,
                            double travel_after, std::vector<int>& involved);
+  // Every tet in `affected` is still positively oriented with the moved nodes at scale s.
+  bool orientations_hold(const std::vector<int>& affected, double s) const;
   // Node v at scale s of this move's displacement field (where it is when it does not move).
   Vec3 moved_position(int v, double s) const;
   // The exposed triangles at the moved nodes, sorted, each once (in scratch_tris_).
@@ -105,6 +108,8 @@ class CollapseStrategy final : public WearStrategy {
   // The travel after which every clearance held has expired: max of clearance_ref_ + clearance_ / 2.
   double clearance_horizon_ = 0.0;
   std::vector<Vec3i> scratch_loc_;
+  // update(): the volume cubic's coefficients of each tet in the move's affected list (same order).
+  std::vector<std::array<double, 4>> coef_;
   IdMarks id_mark_;                       // sort_unique's marks (all clear between calls)
 };
 
