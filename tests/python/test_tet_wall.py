@@ -233,7 +233,8 @@ def test_collapse_moves_stay_within_a_quarter_element_and_do_not_throw_the_spher
     # quarter of its element size (the smallest cbrt(6 V0) of the tets at it) per update, and the
     # load-controlled sphere (friction off, restitution 0.1) never leaves the track: its vertical speed
     # stays below 0.1 m/s (resting on a track that sinks by wear and rocks over element-sized facets,
-    # it moves at 0.01-0.05 m/s; the kick was 0.44 m/s).
+    # it moves at 0.01-0.05 m/s, with single steps up to 0.087 m/s where whole elements go from under
+    # it: docs/collapse_mode.md, "What throws the sphere"; the kick was 0.44 m/s).
     scene = Scene.from_toml(REPO / "meshes/sweeps/sliding_sphere.toml").with_overrides(
         {"walls[0].element_size_m": 0.002, "walls[0].mode": "collapse",
          "walls[0].collapse_move_fraction": 0.25, "wear.acceleration": 10.0})
