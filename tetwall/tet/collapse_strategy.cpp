@@ -450,11 +450,13 @@ Vec3 CollapseStrategy::moved_position(int v, double s) const {
 
 // The exact predicate runs only on the tets the volume cubic (coef_, taken for this very field)
 // leaves below kExactOrientationBelow of their original volume. Above that the cubic's sign is the
-// orientation's: the cubic is exact in s, and what it cannot see, the rounding of the moved
-// positions to their coordinates' ulps and of its own coefficients, is below 1e-8 of an element's
-// volume while the element lies within 1e6 element sizes of the origin. The clamp keeps every tet
-// at or above collapse_min_volume_fraction of its volume; the exact test guards the rounding of
-// the tets it takes there. On the thin plate (2 mm, a = 1) none of 16 million tests was of a tet below it.
+// orientation's: the cubic is exact in s, and what it cannot see (the moved positions rounded to
+// their coordinates' ulps, its coefficients rounded) changes a volume by about 1e-16 of the
+// coordinates times the element's face areas, orders of magnitude below 1e-3 of its volume unless
+// the element is a sliver far from the origin. The clamp keeps every tet at or above
+// collapse_min_volume_fraction of its volume; the exact test guards the rounding of the tets it
+// takes there when that fraction is below kExactOrientationBelow. On the thin plate (2 mm, a = 1)
+// none of 16 million tests was of a tet below it.
 bool CollapseStrategy::orientations_hold(const std::vector<int>& affected, double s) const {
   for (size_t i = 0; i < affected.size(); ++i) {
     const int t = affected[i];
