@@ -230,11 +230,14 @@ def test_collapse_moves_stay_within_a_quarter_element_and_do_not_throw_the_spher
     # t = 0.37 s, after single elements fell off the track as fragments, debris left on faces squeezed
     # small asked their nodes for 1.4-2.7 mm in one update (an element is 2 mm); a flank face swung up
     # into the sphere and threw it 5 mm above the strip (vz +0.44 m/s). Now no node travels more than a
-    # quarter of its element size (the smallest cbrt(6 V0) of the tets at it) per update, and the
-    # load-controlled sphere (friction off, restitution 0.1) never leaves the track: its vertical speed
-    # stays below 0.1 m/s (resting on a track that sinks by wear and rocks over element-sized facets,
-    # it moves at 0.01-0.05 m/s, with single steps up to 0.087 m/s where whole elements go from under
-    # it: docs/collapse_mode.md, "What throws the sphere"; the kick was 0.44 m/s).
+    # quarter of its element size (the smallest cbrt(6 V0) of the tets at it) per update (asserted
+    # node by node, the rule itself), and the load-controlled sphere (friction off, restitution 0.1)
+    # is not thrown: its vertical speed stays below 0.2 m/s. Why that bound: resting on a track that
+    # sinks by wear and rocks over element-sized facets it moves at 0.01-0.05 m/s, and where whole
+    # elements go from under it single steps reach 0.05-0.09 m/s in removal mode and up to 0.11 m/s
+    # in collapse mode at f = 0.25 over one stroke at a = 5-12 (docs/collapse_mode.md, "What throws
+    # the sphere": those are draws of the trajectory, which any change of it moves; 0.087 m/s in this
+    # window on the current code). The throw this test was written for was 0.44 m/s.
     scene = Scene.from_toml(REPO / "meshes/sweeps/sliding_sphere.toml").with_overrides(
         {"walls[0].element_size_m": 0.002, "walls[0].mode": "collapse",
          "walls[0].collapse_move_fraction": 0.25, "wear.acceleration": 10.0})
@@ -258,7 +261,7 @@ def test_collapse_moves_stay_within_a_quarter_element_and_do_not_throw_the_spher
         vz_max = max(vz_max, float(sim.particles.velocity[0][2]))
     assert moves > 50
     assert worst <= 1.0 + 1e-9
-    assert vz_max < 0.1
+    assert vz_max < 0.2
     assert_balanced(w)
 
 
