@@ -28,9 +28,11 @@ struct ContactHistory {
   Vec3 sliding = Vec3::Zero();   // m
   Vec3 rolling = Vec3::Zero();   // m
   double torsion = 0.0;          // m
-  // Wall contacts only: overlap the contact was born with beyond what its approach speed explains
-  // (a face exposed inside a sphere). The spring ignores it, so fresh faces cannot kick (docs/validation.md).
+  // Wall contacts only: overlap the contact was born with, or gained in one step, beyond what the
+  // sphere's motion explains (a face that wear exposed or moved inside the sphere). The spring
+  // ignores it, so wear cannot kick (docs/validation.md, "Fresh faces do not kick").
   double overlap_offset = 0.0;   // m
+  double overlap = 0.0;          // m, wall contacts only: the geometric overlap at the last step
 };
 
 // Where one contact's springs live: pointers into the caller's storage (a ContactHistory, or the

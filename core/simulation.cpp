@@ -427,7 +427,17 @@ void Simulation::wall_contacts_of(size_t i, uint64_t candidates, const ContactPa
         // that appeared inside the sphere (wear exposed it) and must not push.
         const double reach = std::max(0.0, -g.rel_velocity.dot(c.normal)) * dt;
         h.overlap_offset = std::max(0.0, c.overlap - reach - 1e-9 * ri);
+      } else {
+        // The same contact: its overlap, the depth of the centre's distance from the surface, grows
+        // by at most the centre's travel against the wall, |v - v_wall| dt (the drift moved the
+        // centre by exactly v dt; the slack covers the wall's acceleration over the step and the
+        // rounding). More is the surface coming at the sphere: a face that removal uncovered under
+        // it (the rim of a pocket) or a collapse move. Why: under a loaded sphere such jumps threw
+        // it off the 2 mm strip at up to 0.32 m/s (docs/collapse_mode.md, "What throws the sphere").
+        const double reach = (P.velocity[i] - vw).norm() * dt * (1.0 + 1e-3) + 1e-6 * ri;
+        h.overlap_offset += std::max(0.0, c.overlap - h.overlap - reach);
       }
+      h.overlap = c.overlap;
       h.overlap_offset = std::min(h.overlap_offset, c.overlap);  // shrinks as the sphere leaves
       g.overlap = c.overlap - h.overlap_offset;
       if (g.overlap <= 0.0) {
@@ -731,7 +741,7 @@ void Simulation::state_fields(Self& s, V& v) {
 
 std::vector<char> Simulation::save_state() const {
   StateWriter w;
-  w.tag("tetwear-simulation-v1");
+  w.tag("tetwear-simulation-v2");  // v2: ContactHistory::overlap
   state_fields(*this, w);
   w.put<uint64_t>(wall_history_.size());
   for (const auto& h : wall_history_) w.put_vector(h);
@@ -747,7 +757,7 @@ std::vector<char> Simulation::save_state() const {
 
 void Simulation::load_state(const std::vector<char>& bytes) {
   StateReader r(bytes.data(), bytes.size());
-  r.expect_tag("tetwear-simulation-v1");
+  r.expect_tag("tetwear-simulation-v2");
   state_fields(*this, r);
   wall_candidates_.invalidate();  // not state: rebuilt at the next force evaluation
   share_cost_.list_builds = -1;   // nor the threads' shares

@@ -212,6 +212,50 @@ TEST(MeshWallDynamics, ConcaveCornerRestsOnTwoContacts) {
   EXPECT_LT((sim.wall_force(0) - weight).norm() / weight.norm(), 1e-9);
 }
 
+// A surface edited into a resting sphere does not push it. The floor under a sphere at rest is
+// raised by half the sphere's overlap in one edit, as wear moves a face or uncovers one inside a
+// loaded particle: the contact's overlap grows by far more than the sphere's motion explains, and
+// the spring takes none of the growth beyond the rule's slack of 1e-6 r per step. So the sphere
+// rises by at most twice that slack (it settles on the slack's extra overlap and overshoots once)
+// and gains at most 4 m g times it in energy (kinetic + gravitational + elastic); without the rule
+// the spring's force jumps by half and lifts it by 1.4e-5 m, 350x the bound. Moving walls, whose
+// growth of overlap is their motion, are the other tests here.
+TEST(MeshWallDynamics, AnEditIntoARestingSphereDoesNotPushIt) {
+  const double r = 0.02, rho = 2500.0, tc = 5e-3;
+  const Arrays sq = flat_square(4, 1.0, -0.5, -0.5);
+  Simulation sim(params(tc, 0.3, 0.3));
+  auto wall = mesh_wall(sq);
+  sim.add_wall(wall);
+  sim.add_particle(Vec3(0.01, 0.02, r), r, rho);
+  sim.run_until(60 * tc);  // at rest: restitution 0.3 per collision time
+  const double m = sim.particles().mass[0], g = 9.81;
+  const double overlap = r - sim.particles().position[0].z();
+  ASSERT_GT(overlap, 1e-6);
+  auto energy = [&]() {
+    const Vec3 v = sim.particles().velocity[0];
+    return 0.5 * m * v.squaredNorm() + m * g * sim.particles().position[0].z() + sim.stats().elastic_energy;
+  };
+  const double z0 = sim.particles().position[0].z(), e0 = energy();
+  std::vector<int> ids;
+  std::vector<Vec3> raised;
+  for (int v = 0; v < static_cast<int>(sq.v.size()); ++v) {
+    ids.push_back(v);
+    raised.push_back(sq.v[v] + Vec3(0, 0, 0.5 * overlap));
+  }
+  wall->mesh().move_vertices(ids, raised);
+  double z_max = z0, e_max = e0;
+  for (int k = 0; k < 2000; ++k) {
+    sim.step();
+    z_max = std::max(z_max, sim.particles().position[0].z());
+    e_max = std::max(e_max, energy());
+  }
+  const double slack = 1e-6 * r;
+  EXPECT_LE(z_max - z0, 2.0 * slack);
+  EXPECT_LE(e_max - e0, 4.0 * m * g * slack);
+  EXPECT_EQ(sim.stats().wall_contacts, 1u);
+  EXPECT_NEAR(-sim.wall_force(0).z() / (m * g), 1.0, 1e-6);  // it still carries the sphere
+}
+
 // The wall's per-triangle fields: one contact per step on the triangle under a resting sphere,
 // its normal force summed; checkpoints restore mesh and fields exactly.
 TEST(MeshWall, FieldsAndCheckpoint) {

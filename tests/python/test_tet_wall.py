@@ -234,10 +234,11 @@ def test_collapse_moves_stay_within_a_quarter_element_and_do_not_throw_the_spher
     # node by node, the rule itself), and the load-controlled sphere (friction off, restitution 0.1)
     # is not thrown: its vertical speed stays below 0.2 m/s. Why that bound: resting on a track that
     # sinks by wear and rocks over element-sized facets it moves at 0.01-0.05 m/s, and where whole
-    # elements go from under it single steps reach 0.05-0.09 m/s in removal mode and up to 0.11 m/s
-    # in collapse mode at f = 0.25 over one stroke at a = 5-12 (docs/collapse_mode.md, "What throws
-    # the sphere": those are draws of the trajectory, which any change of it moves; 0.087 m/s in this
-    # window on the current code). The throw this test was written for was 0.44 m/s.
+    # elements go from under it single steps reach 0.05-0.09 m/s in removal mode and 0.04-0.08 m/s
+    # in collapse mode over one stroke at a = 5-12 (up to 0.32 m/s before a contact's overlap was
+    # bounded by the sphere's travel: docs/collapse_mode.md, "What throws the sphere"; such peaks
+    # are draws of the trajectory, which any change of it moves). The throw this test was written
+    # for was 0.44 m/s.
     scene = Scene.from_toml(REPO / "meshes/sweeps/sliding_sphere.toml").with_overrides(
         {"walls[0].element_size_m": 0.002, "walls[0].mode": "collapse",
          "walls[0].collapse_move_fraction": 0.25, "wear.acceleration": 10.0})
