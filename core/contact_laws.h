@@ -30,7 +30,7 @@ struct ContactHistory {
   double torsion = 0.0;          // m
   // Wall contacts only: overlap the contact was born with, or gained in one step, beyond what the
   // sphere's motion explains (a face that wear exposed or moved inside the sphere). The spring
-  // ignores it, so wear cannot kick (docs/validation.md, "Fresh faces do not kick").
+  // ignores it, so wear cannot kick (docs/validation.md, "Fresh faces cannot kick").
   double overlap_offset = 0.0;   // m
   double overlap = 0.0;          // m, wall contacts only: the geometric overlap at the last step
 };

@@ -547,16 +547,15 @@ def test_guard_names_the_strip_measurement_for_the_element_size_and_mode(mode, m
 
 def test_guard_measured_range_picks_the_nearest_strip_row_and_says_when_outside():
     from tetwear.model.walls.tet import guard as tg
-    assert "elements of h = 1 mm (cbrt(6 V) = 1.13 mm) in collapse mode (collapse_move_fraction = 0) ran to " \
-           "a = 7.4 and stopped at a = 8.5" in tg.measured_range(1.1e-3, "collapse", 0.0)
-    assert "(collapse_move_fraction = 0) ran to a = 12 and stopped at a = 15" in tg.measured_range(1.7e-3, "collapse", 0.0)
+    assert "elements of h = 1 mm (cbrt(6 V) = 1.13 mm) in collapse mode (collapse_move_fraction = 0.001; " \
+           "measured at 0.001) ran to a = 12 and stopped at a = 15" in tg.measured_range(1.1e-3, "collapse", 1e-3)
     assert "(collapse_move_fraction = 0) ran at every a up to 15, the largest tried" \
-        in tg.measured_range(2.2e-3, "collapse", 0.0)
-    assert "(collapse_move_fraction = 0.001; measured at 0.001) ran to a = 7.4 and stopped at a = 8.5" \
-        in tg.measured_range(1.1e-3, "collapse", 1e-3)
-    assert "(collapse_move_fraction = 0.01; measured at 0.001) ran to a = 7.4 and stopped at a = 8.5" \
-        in tg.measured_range(1.7e-3, "collapse", 0.01)
-    assert "ran to a = 5 and stopped at a = 6" in tg.measured_range(1.1e-3, "collapse", 0.25)
+        in tg.measured_range(1.1e-3, "collapse", 0.0)
+    assert "h = 1.5 mm (cbrt(6 V) = 1.68 mm) in collapse mode (collapse_move_fraction = 0.01; measured at 0.001) " \
+           "ran at every a up to 15" in tg.measured_range(1.7e-3, "collapse", 0.01)
+    assert "in removal mode ran to a = 12.25 and stopped at a = 15" in tg.measured_range(1.1e-3, "remove")
+    assert "(collapse_move_fraction = 0.25; measured at 0.25) ran to a = 12 and stopped at a = 15" \
+        in tg.measured_range(1.1e-3, "collapse", 0.25)
     assert "(collapse_move_fraction = 0.25; measured at 0.25) ran at every a up to 15, the largest tried" \
         in tg.measured_range(4.2e-3, "collapse", 0.25)
     far = tg.measured_range(0.03, "remove")

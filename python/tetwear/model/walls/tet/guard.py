@@ -23,9 +23,14 @@ TET_LOST_TO_REMOVED = 1.0  # lost debris may not exceed removed volume (beyond o
 # Above STRIP_LARGEST_A the track itself wears deep into the 10 mm strip within the stroke (5.5 mm at a = 15
 # on 4 mm elements, 6.4 mm at a = 30), so larger a were not tried. Near the boundary the outcome is not
 # monotone in a: a run stops when one window's lost debris exceeds its removed volume, and such bursts come
-# and go with the trajectory (collapse, f = 1e-3, 1.5 mm: 8.5 stopped, 10-15 ran; f = 0.25, 2 mm: 7.4
-# stopped, 8.5-15 ran). The collapse rows are those of the code that moves every pending face together,
-# holding each node to a quarter of its element size per update. Runs longer than a stroke were
+# and go with the trajectory (before the overlap rule below: collapse, f = 1e-3, 1.5 mm: 8.5 stopped, 10-15
+# ran; f = 0.25, 2 mm: 7.4 stopped, 8.5-15 ran). The collapse rows are those of the code that moves every
+# pending face together, holding each node to a quarter of its element size per update, with the wall
+# contacts' overlap rule (a continuing contact gains per step at most the overlap the sphere's own travel
+# explains: Simulation::wall_contacts_of), remeasured on 2026-12-25 for collapse mode on every size and
+# for removal on 1 mm; before that rule the debris the kicked sphere sent past the worn elements stopped
+# collapse mode on 1 mm at 8.5 (f = 0 and 1e-3) and 6 (f = 0.25), on 1.5 mm at 8.5-15 and on 2 mm at
+# 7.4 (f = 0.25). Runs longer than a stroke were
 # measured only at smaller a (on the earlier code): 1 mm elements at a = 3 ran 1.2 s at f = 0 and 0.25, and
 # at a = 1 the 1 mm strip runs the whole 2 s of sliding_sphere.toml at f = 0 and 1e-3; how far a long run's
 # limit lies below the stroke's is not known.
@@ -34,16 +39,14 @@ STRIP_LARGEST_A = 15.0
 _SIZES = ((4, 4.22), (3, 3.20), (2, 2.21), (1.5, 1.68), (1, 1.13))
 STRIP_ACCELERATION = {
     "remove": [(h, c, 15, None) for h, c in _SIZES[:4]] + [(1, 1.13, 12.25, 15)],
-    "collapse": [(h, c, 15, None) for h, c in _SIZES[:3]] + [(1.5, 1.68, 12, 15), (1, 1.13, 7.4, 8.5)],
-    "collapse f=1e-3": [(h, c, 15, None) for h, c in _SIZES[:3]] + [(1.5, 1.68, 7.4, 8.5), (1, 1.13, 7.4, 8.5)],
-    "collapse f=0.25": [(h, c, 15, None) for h, c in _SIZES[:2]] + [(2, 2.21, 6, 7.4), (1.5, 1.68, 10, 12),
-                                                                 (1, 1.13, 5, 6)],
+    "collapse": [(h, c, 15, None) for h, c in _SIZES],
+    "collapse f=1e-3": [(h, c, 15, None) for h, c in _SIZES[:4]] + [(1, 1.13, 12, 15)],
+    "collapse f=0.25": [(h, c, 15, None) for h, c in _SIZES[:4]] + [(1, 1.13, 12, 15)],
 }
 # In scale-free terms, the debris per update (the stroke's mean, a x 1.03e-11 m^3) over the mean element
-# volume at the last a that ran below a stop: 0.32 (1 mm, a = 7.4) and 0.16 (1.5 mm, 12) in collapse mode at
-# f = 0; 0.32 (1 mm, 7.4) and 0.096 (1.5 mm, 7.4) at f = 1e-3; 0.21 (1 mm, 5), 0.13 (1.5 mm, 10) and 0.034
-# (2 mm, 6) at f = 0.25; 0.52 in removal mode at 1 mm. It is no single bound; the guard
-# reports its own window's figure (the sliding speed, and so the debris rate, varies along the stroke).
+# volume at the last a that ran below a stop: 0.51 (1 mm, a = 12) in collapse mode at f = 1e-3 and 0.25,
+# 0.52 in removal mode at 1 mm (12.25); collapse at f = 0 ran 0.64 (1 mm, 15). It is no single bound; the
+# guard reports its own window's figure (the sliding speed, and so the debris rate, varies along the stroke).
 STRIP_DOC = 'docs/collapse_mode.md, "Safe acceleration against element size"'
 
 
