@@ -427,13 +427,15 @@ void Simulation::wall_contacts_of(size_t i, uint64_t candidates, const ContactPa
         // that appeared inside the sphere (wear exposed it) and must not push.
         const double reach = std::max(0.0, -g.rel_velocity.dot(c.normal)) * dt;
         h.overlap_offset = std::max(0.0, c.overlap - reach - 1e-9 * ri);
-      } else {
+      } else if (c.overlap - h.overlap > 1e-6 * ri) {
         // The same contact: its overlap, the depth of the centre's distance from the surface, grows
         // by at most the centre's travel against the wall, |v - v_wall| dt (the drift moved the
         // centre by exactly v dt; the slack covers the wall's acceleration over the step and the
         // rounding). More is the surface coming at the sphere: a face that removal uncovered under
         // it (the rim of a pocket) or a collapse move. Why: under a loaded sphere such jumps threw
         // it off the 2 mm strip at up to 0.32 m/s (docs/collapse_mode.md, "What throws the sphere").
+        // (A growth within the slack alone leaves the offset as it is: the test above spares most
+        // contacts the root.)
         const double reach = (P.velocity[i] - vw).norm() * dt * (1.0 + 1e-3) + 1e-6 * ri;
         h.overlap_offset += std::max(0.0, c.overlap - h.overlap - reach);
       }
