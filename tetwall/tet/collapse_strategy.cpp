@@ -267,19 +267,18 @@ void CollapseStrategy::pending_to_accumulators() {
   pending_faces_.clear();
 }
 
-// Local and filtered: only the tets around the moved nodes and the exposed triangles at them are
-// tested, each moved triangle against the others and against the unmoved triangles the surface's
-// grid finds within its bounding ball; boxes first, then triangles_intersect (plain-double filters,
-// CGAL's exact predicates only where those cannot decide). Nothing scans the whole surface.
-int CollapseStrategy::check_move_all_pairs(const std::vector<int>& moved, const std::vector<int>& affected, double s,
-                                           double travel_after, std::vector<int>& involved) {
-  // check_move's covered triangles, by index in the same sorted list of moved triangles: pairs
-  // that cannot meet are not looked at (the same pairs are found, in the same order).
+// Run by check_move only, after its tets' orientations held and its filtered pass found a pair
+// that intersects. Local and filtered: only the exposed triangles at the moved nodes are tested,
+// each against the others and against the unmoved triangles the surface's grid finds within its
+// bounding ball; boxes first, then triangles_intersect (plain-double filters, CGAL's exact
+// predicates only where those cannot decide). Nothing scans the whole surface.
+int CollapseStrategy::check_move_all_pairs(double s, double travel_after, std::vector<int>& involved) {
+  // check_move's moved triangles (sorted) and which of them its clearances cover: pairs that cannot
+  // meet are not looked at (the same pairs are found, in the same order).
   const std::vector<uint8_t>& safe = scratch_safe_;
-  if (!orientations_hold(affected, s)) return 1;
+  const std::vector<int>& tris = scratch_tris_;
   auto pos = [&](int v) { return moved_position(v, s); };
   const TriangleMesh& mesh = w_.mesh_;
-  std::vector<int>& tris = triangles_at_moved(moved);
   const int n_moved = static_cast<int>(tris.size());
   // Local corner list: each node once, moved nodes at their new position.
   if (local_of_.size() != w_.nodes_.size()) local_of_.assign(w_.nodes_.size(), -1);
@@ -632,7 +631,7 @@ int CollapseStrategy::check_move(const std::vector<int>& moved, const std::vecto
   }
   for (int i = 0; i < n_moved; ++i) moved_index_[tris[i]] = -1;
   for (int v : used) local_of_[v] = -1;
-  if (hit) return check_move_all_pairs(moved, affected, s, travel_after, involved);
+  if (hit) return check_move_all_pairs(s, travel_after, involved);
   for (int i = 0; i < n_moved; ++i) {
     if (safe[i]) continue;
     clearance_[tris[i]] = clear[i];  // -1 where not measured

@@ -57,9 +57,9 @@ class CollapseStrategy final : public WearStrategy {
   // clearance is read or kept: a probe, not a check of a move to be made.)
   bool any_edge_wraps(const std::vector<int>& moved, double s);
   // The same answer from every pair that can intersect (check_move's filtered pass finds whether
-  // one does; this one, run only then, lists the pairs in the order that decides `involved`).
-  int check_move_all_pairs(const std::vector<int>& moved, const std::vector<int>& affected, double s,
-                           double travel_after, std::vector<int>& involved);
+  // one does; this one, run only then, on check_move's own list of moved triangles, lists the
+  // pairs in the order that decides `involved`).
+  int check_move_all_pairs(double s, double travel_after, std::vector<int>& involved);
   // Every tet in `affected` is still positively oriented with the moved nodes at scale s.
   bool orientations_hold(const std::vector<int>& affected, double s) const;
   // Node v at scale s of this move's displacement field (where it is when it does not move).
